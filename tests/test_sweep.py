@@ -137,9 +137,9 @@ def test_tiny_delays():
 
 
 def test_systems_beyond_the_expansion_go_to_spectrum(monkeypatch):
-    # systems with more than _batch.MAX_STATES (12) states are not expanded: each sample is a
-    # spectrum() call (at spectrum's cost, which for tens of states is its certified count's);
-    # the routing is tested here on 3 states with the limit lowered to 2
+    # systems beyond the expansion's limits (_checks.MAX_EXPANSION_STATES) are not expanded: each
+    # sample is a spectrum() call (at spectrum's cost, which for tens of states is its certified
+    # count's); the routing is tested here on 3 states with the limit lowered to 2
     import delaystab.sweep._evaluate as ev
     monkeypatch.setattr(ev, "batchable", lambda n, m: n <= 2)
     rng = np.random.default_rng(5)

@@ -88,9 +88,10 @@ def test_newton_converges_to_lambert_w_roots():
 
 
 def test_batch_limits():
-    assert batchable(5, 1) and batchable(12, 1)
-    assert not batchable(13, 1) and not batchable(60, 1)
-    assert not batchable(5, 6)        # 6^7 dense coefficients
+    from delaystab._checks import MAX_EXPANSION_STATES
+    assert batchable(5, 1) and batchable(1, 8)
+    assert not batchable(MAX_EXPANSION_STATES + 1, 1) and not batchable(60, 1)
+    assert not batchable(8, 6)        # 9^7 coefficients per tensor, C(8, 4) tensors
 
 
 def test_not_retarded_refused():

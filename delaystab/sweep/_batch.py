@@ -12,8 +12,8 @@ batch (the layout of the chart grid fill).
 
 Two vectorised algorithms work on it:
 
-* :meth:`QPBatch.newton` -- Newton ``lam <- lam - f/f'`` (Horner per term) from many starting values
-  per sample;
+* :meth:`QPBatch.newton` -- Newton ``lam <- lam - f/f'`` from many starting values per sample (the
+  chart grid fill's kernel, ``charts._qp.newton_qp``);
 * :meth:`QPBatch.count_right` -- the number of roots with Re s > gamma_b of every sample, by the
   argument principle on the line Re s = gamma_b and a large right half-circle.  It is a proof, not
   an estimate (the same argument as :mod:`delaystab.certify`, in floating point with a priori
@@ -45,22 +45,25 @@ import math
 
 import numpy as np
 
-from .._linalg import UNIT_ROUNDOFF, balance_scaling
+from .. import _checks
+from .._linalg import UNIT_ROUNDOFF, balance_scaling, expansion_cost
+from ..charts._qp import newton_qp
 from ._detbatch import det_expansion_batch
 
-__all__ = ["QPBatch", "batchable", "MAX_STATES"]
+__all__ = ["QPBatch", "batchable"]
 
 _SAFETY = 0.95          # accepted enclosure radius / |f(omega_a)| on a line step
 _TINY = 1e-200          # coefficient radii below this are folded into one absolute bound
 _MAX_STEPS = 20000      # per sample and line; beyond it the count is undecided
 _MEMORY = 64e6          # bytes of live expansion tensors per sub-batch
-MAX_STATES = 12         # larger systems: the expansion (n 2^(n-1) products) costs more than spectrum
-MAX_TERMS = 20000       # (n+1)^(m+1) dense coefficients per sample at most
 
 
 def batchable(n: int, m: int) -> bool:
-    """Whether systems with n states and m delays go through the batch (else ``spectrum``)."""
-    return n <= MAX_STATES and (n + 1) ** (m + 1) <= MAX_TERMS
+    """Whether systems with n states and m delays go through the batch (else ``spectrum``):
+    within the determinant expansion's limits (``_checks.MAX_EXPANSION_STATES`` states,
+    ``MAX_EXPANSION_BYTES`` for one system)."""
+    return (n <= _checks.MAX_EXPANSION_STATES
+            and expansion_cost(n, m, check=False) <= _checks.MAX_EXPANSION_BYTES)
 
 
 def _horner_real(C, x):
@@ -115,6 +118,7 @@ class QPBatch:
         self.Pabs = np.abs(P) + R
         # derivative coefficients (descending): c_j (n - j), j = 0..n-1
         self.dpow = np.arange(self.n, 0, -1, dtype=float)
+        self._terms_cache = None
 
     # -- construction -------------------------------------------------------------------------
     @classmethod
@@ -155,10 +159,9 @@ class QPBatch:
             for j in range(m):
                 As[j, :, :, b] = mats[j + 1] * D
             taus[b] = dde.taus
-        # the recursion keeps up to 2 C(n, n/2) coefficient tensors per sample alive: expand in
-        # sub-batches that stay within _MEMORY bytes
-        per = 4 * math.comb(n, n // 2) * (n + 1) ** (m + 1) * 8
-        step = max(1, int(_MEMORY // per))
+        # the recursion's live tensors per sample (expansion_cost; x2 for the new row's): expand
+        # in sub-batches that stay within _MEMORY bytes
+        step = max(1, int(_MEMORY // (2 * expansion_cost(n, m, check=False))))
         parts = [det_expansion_batch(A0[:, :, i:i + step], As[..., i:i + step])
                  for i in range(0, B, step)]
         C = np.concatenate([p[0] for p in parts], axis=-1).reshape(n + 1, -1, B)
@@ -252,6 +255,10 @@ class QPBatch:
     def newton(self, lam, c, *, maxit: int = 40):
         """Newton's method lam <- lam - f/f' from starting values lam (M,) for samples c (M,).
 
+        The iteration is the chart grid fill's kernel (``delaystab.charts._qp.newton_qp``, Horner
+        per term, vectorised); a limit counts as a root only when |f(lam)| <= 1e-10 of the
+        term-wise magnitude (backward error at the rounding level).
+
         Parameters
         ----------
         lam : complex array_like, shape (M,)
@@ -261,44 +268,25 @@ class QPBatch:
         Returns
         -------
         (lam, ok) : complex ndarray (M,), bool ndarray (M,)
-            ``ok``: converged to the rounding level (the last correction below 1e-13 relative, or
-            stalled there) with |f(lam)| <= 1e-10 of the term-wise magnitude.
+            NaN where Newton did not converge to a root.
         """
         lam = np.array(lam, dtype=complex).ravel()
         c = np.asarray(c, dtype=np.intp).ravel()
-        ok = np.zeros(lam.shape, bool)
-        act = np.flatnonzero(np.isfinite(lam))
-        G, Gabs, Hc = self.P[:, :, c[act]], self.Pabs[:, :, c[act]], self.H[:, c[act]]
-        prev = np.full(act.size, np.inf)
-        with np.errstate(all="ignore"):
-            for _ in range(maxit):
-                if act.size == 0:
-                    break
-                z = lam[act]
-                f, fp, _ = self._eval(G, Gabs, Hc, z)
-                step = f / fp
-                # damp wild steps: far from a root the Newton map jumps between basins
-                lim = 0.5 * (1.0 + np.abs(z))
-                big = np.abs(step) > lim
-                step = np.where(big, step * (lim / np.where(big, np.abs(step), 1.0)), step)
-                zn = z - step
-                lam[act] = zn
-                a = np.abs(step)
-                fin = np.isfinite(zn)
-                done = fin & ((a <= 1e-13 * (1.0 + np.abs(zn)))
-                              | ((a >= 0.5 * prev) & (a <= 1e-9 * (1.0 + np.abs(zn)))))
-                ok[act[done]] = True
-                keep = fin & ~done
-                act, prev = act[keep], a[keep]
-                G, Gabs, Hc = G[:, :, keep], Gabs[:, :, keep], Hc[:, keep]
-            lam[act] = np.nan
-            good = np.flatnonzero(ok)
-            if good.size:
-                f, _, mag = self.evaluate(lam[good], c[good])
-                bad = ~(np.abs(f) <= 1e-10 * mag)
-                ok[good[bad]] = False
+        lam, ok = newton_qp(self._terms, self.H.T, c, lam, maxit=maxit)
+        good = np.flatnonzero(ok)
+        if good.size:
+            f, _, mag = self.evaluate(lam[good], c[good])
+            with np.errstate(invalid="ignore"):
+                ok[good[~(np.abs(f) <= 1e-10 * mag)]] = False
         lam[~ok] = np.nan
         return lam, ok
+
+    @property
+    def _terms(self):
+        """Per term its (B, n + 1) descending coefficients: newton_qp's layout."""
+        if self._terms_cache is None:
+            self._terms_cache = tuple(np.ascontiguousarray(self.P[k].T) for k in range(self.K))
+        return self._terms_cache
 
     # -- certified count right of a line ------------------------------------------------------
     def _weighted(self, gamma):

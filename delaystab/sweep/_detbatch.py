@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._linalg import UNIT_ROUNDOFF, gamma
+from .._linalg import UNIT_ROUNDOFF, expansion_cost, gamma
 
 __all__ = ["det_expansion_batch"]
 
@@ -38,12 +38,14 @@ def det_expansion_batch(A0, As):
     Raises
     ------
     ValueError
-        The expansion overflows double precision in some sample.
+        The expansion overflows double precision in some sample, or one system is beyond
+        ``det_expansion``'s limits (``_linalg.expansion_cost``).
     """
     A0 = np.asarray(A0, dtype=float)
     n, _, B = A0.shape
     As = np.asarray(As, dtype=float).reshape(-1, n, n, B)
     m = As.shape[0]
+    expansion_cost(n, m)
     shape = (n + 1,) * (m + 1)
     E = np.zeros((n, n, m + 2, B))
     E[:, :, 0] = -A0

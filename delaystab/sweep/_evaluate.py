@@ -19,8 +19,8 @@ certified, and which method gave it:
     arithmetic): a root within rounding of the line or of the axis (a point on the boundary).
 ``spectrum``
     :func:`delaystab.spectrum` of that point: what the batch could not decide, and every point of
-    a system too large for the determinant expansion (more than 12 states, see
-    ``_batch.batchable``).
+    a system too large for the determinant expansion (``_batch.batchable``: more than
+    ``_checks.MAX_EXPANSION_STATES`` = 14 states, or too many delays).
 ``failed``
     The family refused the parameters (``ValueError``); the point has no value.
 """
