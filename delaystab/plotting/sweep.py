@@ -5,7 +5,7 @@ import numpy as np
 
 from ._result import PlotResult
 
-__all__ = ["plot_sweep"]
+__all__ = ["plot_sweep", "plot_sensitivity"]
 
 _STABLE, _UNSTABLE = "tab:blue", "tab:red"
 
@@ -75,3 +75,37 @@ def plot_sweep(result, *, bins: int = 60, figsize=(10.0, 4.0), max_points: int =
     ax1.legend(loc="best", fontsize=8)
     fig.tight_layout()
     return PlotResult(fig, np.array([[ax0, ax1]]), lines)
+
+
+def plot_sensitivity(result, *, ax=None, figsize=(6.0, 3.5)):
+    """Bar chart of the elasticities (p / tau_c) d tau_c / d p of a critical delay.
+
+    Parameters
+    ----------
+    result : DelaySensitivity
+        Read through ``elasticities``, ``value``, ``delay``.
+    ax : matplotlib Axes, optional
+    figsize : (float, float)
+
+    Returns
+    -------
+    PlotResult
+        ``lines["bars"]``: the bar container.
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(figsize=figsize)
+    else:
+        fig = ax.figure
+    items = sorted(result.elasticities.items(), key=lambda kv: -abs(kv[1]))
+    names = [k for k, _ in items]
+    vals = [v for _, v in items]
+    bars = ax.barh(names[::-1], vals[::-1], color=["tab:red" if v < 0 else "tab:blue"
+                                                   for v in vals[::-1]])
+    ax.axvline(0.0, color="k", lw=0.8)
+    tc = "none" if result.value is None else f"{result.value * 1e3:.4g} ms"
+    ax.set_title(f"critical {result.delay} = {tc}: elasticities", fontsize=10)
+    ax.set_xlabel(f"(p / {result.delay}_c) d {result.delay}_c / dp")
+    fig.tight_layout()
+    return PlotResult(fig, np.array([[ax]]), {"bars": bars})

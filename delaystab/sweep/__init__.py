@@ -14,5 +14,7 @@ critical-delay sensitivities).
 """
 from ._sweep import sweep
 from .result import SweepResult, binomial_interval
+from .worst import DelaySensitivity, WorstCase, critical_delay_sensitivity, worst_case
 
-__all__ = ["sweep", "SweepResult", "binomial_interval"]
+__all__ = ["sweep", "SweepResult", "binomial_interval", "worst_case", "WorstCase",
+           "critical_delay_sensitivity", "DelaySensitivity"]
