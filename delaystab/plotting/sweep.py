@@ -10,7 +10,8 @@ __all__ = ["plot_sweep", "plot_sensitivity"]
 _STABLE, _UNSTABLE = "tab:blue", "tab:red"
 
 
-def plot_sweep(result, *, bins: int = 60, figsize=(10.0, 4.0), max_points: int = 20000):
+def plot_sweep(result, *, bins: int = 60, figsize=(10.0, 4.0), max_points: int = 20000,
+               rasterized=None):
     """Histogram of the spectral abscissa and a scatter of the two most influential parameters.
 
     Parameters
@@ -23,6 +24,9 @@ def plot_sweep(result, *, bins: int = 60, figsize=(10.0, 4.0), max_points: int =
     figsize : (float, float)
     max_points : int
         At most this many samples are drawn in the scatter (every k-th).
+    rasterized : bool, optional
+        Draw the scatter as an image inside vector output (default: when it has more than 5000
+        points).
 
     Returns
     -------
@@ -55,6 +59,8 @@ def plot_sweep(result, *, bins: int = 60, figsize=(10.0, 4.0), max_points: int =
     step = max(1, int(np.ceil(ok.sum() / max_points)))
     idx = np.flatnonzero(ok)[::step]
     st = ~result.unstable[idx]
+    if rasterized is None:
+        rasterized = idx.size > 5000
     if len(ranked) >= 2:
         xn, yn = ranked[0], ranked[1]
         X, Y = result.parameters[xn][idx], result.parameters[yn][idx]
@@ -63,8 +69,9 @@ def plot_sweep(result, *, bins: int = 60, figsize=(10.0, 4.0), max_points: int =
         xn, yn = ranked[0], None
         X, Y = result.parameters[xn][idx], result.abscissa[idx]
         wy = result.worst["abscissa"]
-    s1 = ax1.scatter(X[st], Y[st], s=4, color=_STABLE, label="stable", rasterized=True)
-    s2 = ax1.scatter(X[~st], Y[~st], s=4, color=_UNSTABLE, label="unstable", rasterized=True)
+    s1 = ax1.scatter(X[st], Y[st], s=4, color=_STABLE, label="stable", rasterized=rasterized)
+    s2 = ax1.scatter(X[~st], Y[~st], s=4, color=_UNSTABLE, label="unstable",
+                     rasterized=rasterized)
     lines["scatter"] = (s1, s2)
     if result.worst["index"] is not None:
         lines["worst"] = ax1.plot([result.worst["parameters"][xn]], [wy], marker="*", ms=12,

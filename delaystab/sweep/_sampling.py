@@ -82,8 +82,10 @@ def box(dists: dict):
 
 
 def reference_points(dists: dict) -> np.ndarray:
-    """The medians, then the box corners (d <= 3) or the box faces' centres (d > 3), each inset to
-    the 5 % / 95 % quantiles: the seeds of Newton come from the spectra at these points."""
+    """The medians, then the box corners (d <= 3) or the lowest and the highest corner (d > 3),
+    inset to the 5 % / 95 % quantiles: the seeds of Newton come from the spectra at these points
+    (a point whose seeds miss a root is repaired from all of them and from its verified
+    neighbours)."""
     d = len(dists)
     med = np.array([float(v.ppf(0.5)) for v in dists.values()])
     q_lo = np.array([float(v.ppf(0.05)) for v in dists.values()])
@@ -93,11 +95,7 @@ def reference_points(dists: dict) -> np.ndarray:
         for corner in np.ndindex(*(2,) * d):
             pts.append(np.where(np.array(corner) == 1, q_hi, q_lo))
     else:
-        for j in range(d):
-            for q in (q_lo, q_hi):
-                p = med.copy()
-                p[j] = q[j]
-                pts.append(p)
+        pts += [q_lo, q_hi]
     return np.array(pts)
 
 

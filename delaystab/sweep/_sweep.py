@@ -161,8 +161,9 @@ def sweep(model_or_family, distributions, n, *, seed=0, executor=None, checkpoin
     --------
     >>> import scipy.stats as st
     >>> import delaystab as ds
+    >>> from delaystab.sweep import sweep
     >>> m = ds.models.get("ehs-primary")
-    >>> r = ds.sweep(m, {"tau0": st.uniform(0.05, 0.07)}, 2000, seed=1)
+    >>> r = sweep(m, {"tau0": st.uniform(0.05, 0.07)}, 2000, seed=1)
     >>> round(r.probability_unstable, 2)     # exact: (0.12 - pi / (2 k)) / 0.07 = 0.4541
     0.45
     >>> bool(r.certified.all())

@@ -62,7 +62,11 @@ def binomial_interval(k: int, n: int, level: float = 0.95, method: str = "cloppe
 class SweepResult:
     """Samples of a parameter sweep with their spectral abscissas and stability verdicts.
 
-    Attributes
+    Returned by :func:`delaystab.sweep.sweep`; the per-sample arrays are plain data, the
+    verdicts (``probability_unstable``, ``confidence_interval``, ``worst``, ``influence``) are
+    properties computed from them.
+
+    Parameters
     ----------
     names : tuple of str
         The swept parameters, in the order of ``distributions``.
@@ -100,6 +104,19 @@ class SweepResult:
         Keyword arguments given to every family call.
     settings : dict
         Chunk size, number of chunks, executor, reference points, elapsed time.
+    methods : tuple of str
+        Names of the method codes.
+
+    Examples
+    --------
+    >>> import scipy.stats as st
+    >>> import delaystab as ds
+    >>> from delaystab.sweep import sweep
+    >>> r = sweep(ds.models.get("ehs-primary"), {"k": st.uniform(15, 10)}, 500, seed=2)
+    >>> r.count_unstable, r.confidence_interval[1] < 0.01     # k tau0 = 0.25 max: all stable
+    (0, True)
+    >>> sorted(r.worst)
+    ['abscissa', 'certified', 'index', 'n_unstable', 'parameters', 'root']
     """
 
     names: tuple
@@ -295,7 +312,7 @@ class SweepResult:
         ----------
         **kwargs
             Passed to :func:`delaystab.plotting.sweep.plot_sweep` (``bins``, ``figsize``,
-            ``max_points``).
+            ``max_points``, ``rasterized``).
 
         Returns
         -------

@@ -35,9 +35,9 @@ __all__ = ["worst_case", "WorstCase", "critical_delay_sensitivity", "DelaySensit
 
 @dataclass
 class WorstCase:
-    """The largest spectral abscissa found over the parameter box.
+    """The largest spectral abscissa found over the parameter box (:func:`worst_case`).
 
-    Attributes
+    Parameters
     ----------
     parameters : dict
         ``{name: value}`` at the optimum.
@@ -204,9 +204,10 @@ def worst_case(model_or_family, result, *, n_starts: int = 3, bounds=None, maxit
 
 @dataclass
 class DelaySensitivity:
-    """Critical delay at a parameter point and its derivative with respect to each parameter.
+    """Critical delay at a parameter point and its derivative with respect to each parameter
+    (:func:`critical_delay_sensitivity`).
 
-    Attributes
+    Parameters
     ----------
     delay : str
         The delay parameter (``"tau0"``).
