@@ -249,5 +249,6 @@ def test_two_parameter_plot(close_figures):
     r = sweep(PRIMARY, d, 200, seed=1)
     pr = r.plot()
     ax = pr.axes[0, 1]
-    assert {ax.get_xlabel(), ax.get_ylabel()} == {"tau0", "k"}
+    assert {ax.get_xlabel(), ax.get_ylabel()} == {"tau0 [s]", "k [1/s]"}
+    assert r.units == {"tau0": "s", "k": "1/s"}
     assert isinstance(r, SweepResult)

@@ -45,13 +45,21 @@ def test_threads_and_processes_give_the_same_result(local):
     assert np.array_equal(r.unstable, r.parameters["k"] * r.parameters["tau0"] > math.pi / 2)
 
 
-def test_dask_local_cluster_gives_the_same_result(local):
+def test_dask_local_cluster_gives_the_same_result(local, tmp_path, capsys):
     distributed = pytest.importorskip("distributed")
+    from delaystab.cli.main import main
+    js = tmp_path / "cli.json"
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
         r = sweep(PRIMARY, DISTS, 600, seed=5, chunk_size=100, executor=client.get_executor())
+        # the command line on the same scheduler (its own client)
+        code = main(["sweep", "ehs-primary", "--dist", "tau0=uniform:0.05:0.12", "--dist",
+                     "k=normal:17.8:0.5", "-n", "600", "--seed", "5", "--chunk-size", "100",
+                     "--scheduler", cluster.scheduler_address, "--json", str(js), "--quiet"])
     _same(local, r)
+    assert code == 0
+    assert json.loads(js.read_text())["probability_unstable"] == local.probability_unstable
 
 
 class _Flaky:

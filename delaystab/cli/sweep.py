@@ -148,10 +148,10 @@ def run(args) -> int:
         raise CLIError(f"sweep: {one_line(exc)}") from None
     finally:
         progress.close()
-        if executor is not None:
-            executor.shutdown(wait=False, cancel_futures=True)
         if client is not None:
-            client.close()
+            client.close()          # cancels what is still queued on the scheduler
+        elif executor is not None:
+            executor.shutdown(wait=False, cancel_futures=True)
     _report(args, model, res)
     if args.json:
         write_json(args.json, res.to_dict(samples=args.samples))

@@ -18,7 +18,7 @@ def plot_sweep(result, *, bins: int = 60, figsize=(10.0, 4.0), max_points: int =
     ----------
     result : SweepResult
         Read through its attributes (``abscissa``, ``unstable``, ``failed``, ``parameters``,
-        ``influence``, ``probability_unstable``, ``confidence_interval``, ``worst``).
+        ``units``, ``influence``, ``probability_unstable``, ``confidence_interval``, ``worst``).
     bins : int
         Histogram bins.
     figsize : (float, float)
@@ -51,7 +51,7 @@ def plot_sweep(result, *, bins: int = 60, figsize=(10.0, 4.0), max_points: int =
     lo, hi = result.confidence_interval
     ax0.set_title(f"P(unstable) = {result.probability_unstable:.4g}  "
                   f"[{lo:.3g}, {hi:.3g}] (95 %)", fontsize=10)
-    ax0.set_xlabel("spectral abscissa  max Re s  (1/s)")
+    ax0.set_xlabel("spectral abscissa  max Re s  [1/s]")
     ax0.set_ylabel("samples")
     ax0.legend(loc="best", fontsize=8)
 
@@ -76,8 +76,10 @@ def plot_sweep(result, *, bins: int = 60, figsize=(10.0, 4.0), max_points: int =
     if result.worst["index"] is not None:
         lines["worst"] = ax1.plot([result.worst["parameters"][xn]], [wy], marker="*", ms=12,
                                   color="k", ls="none", label="worst sample")[0]
-    ax1.set_xlabel(xn)
-    ax1.set_ylabel(yn if yn is not None else "spectral abscissa (1/s)")
+    units = getattr(result, "units", {}) or {}
+    lab = lambda k: f"{k} [{units[k]}]" if units.get(k) else k  # noqa: E731
+    ax1.set_xlabel(lab(xn))
+    ax1.set_ylabel(lab(yn) if yn is not None else "spectral abscissa [1/s]")
     ax1.set_title("most influential parameters (Spearman)" if yn else xn, fontsize=10)
     ax1.legend(loc="best", fontsize=8)
     fig.tight_layout()

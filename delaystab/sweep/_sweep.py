@@ -84,6 +84,16 @@ def _fingerprint(model, family, fixed, dists, n, seed, sampling, chunk_size):
             "sampling": sampling, "chunk_size": chunk_size}
 
 
+def _units(model, names) -> dict:
+    if model is None:
+        return {}
+    units = dict(model.parameters.units)
+    alias_units = getattr(model, "alias_units", None)
+    if callable(alias_units):
+        units.update(alias_units())
+    return {k: str(units[k]) for k in names if units.get(k)}
+
+
 def _fill(arrays, errors, a, out):
     for k, v in out.items():
         if k == "errors":
@@ -240,6 +250,7 @@ def sweep(model_or_family, distributions, n, *, seed=0, executor=None, checkpoin
         errors=errors[:20], distributions={k: describe(v) for k, v in dists.items()},
         box={k: (float(lo[j]), float(hi[j])) for j, k in enumerate(names)}, seed=seed,
         sampling=sampling, model=getattr(model, "name", None), fixed=fixed,
+        units=_units(model, names),
         settings={"chunk_size": chunk_size, "n_chunks": plan.n_chunks,
                   "resumed_chunks": resumed, "computed_chunks": len(todo),
                   "executor": None if executor is None else type(executor).__name__,

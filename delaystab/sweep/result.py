@@ -104,6 +104,8 @@ class SweepResult:
         Keyword arguments given to every family call.
     settings : dict
         Chunk size, number of chunks, executor, reference points, elapsed time.
+    units : dict
+        ``{name: SI unit}`` of the swept parameters (a model's units; empty for a family).
     methods : tuple of str
         Names of the method codes.
 
@@ -135,6 +137,7 @@ class SweepResult:
     model: str | None = None
     fixed: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
+    units: dict = field(default_factory=dict)
     methods: tuple = METHODS
 
     # -- verdicts ------------------------------------------------------------------------------
@@ -260,6 +263,7 @@ class SweepResult:
                 "methods": self.method_counts, "worst": self.worst, "influence": self.influence,
                 "distributions": self.distributions, "box": self.box, "seed": self.seed,
                 "sampling": self.sampling, "fixed": self.fixed, "settings": self.settings,
+                "units": self.units,
                 "errors": self.errors}
 
     def to_dict(self, samples: bool = True) -> dict:

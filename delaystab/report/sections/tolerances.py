@@ -93,10 +93,10 @@ def build(sec, ctx):
                           "theorem on the crossing equations; '–' where not computed).",
                   align=["l", "r", "r"]))
     sec.add(figure_block(res.plot(max_points=1500, rasterized=False),
-                         "Left: histogram of the spectral abscissa (1/s) of the samples, stable "
+                         "Left: histogram of the spectral abscissa in 1/s of the samples, stable "
                          "blue, unstable red. Right: the two parameters with the largest rank "
-                         "correlation with the abscissa, each sample coloured by its verdict; "
-                         "star = worst sample."))
+                         "correlation with the abscissa (SI units, as in the tolerance table), "
+                         "each sample coloured by its verdict; star = worst sample."))
 
 
 def _position_loop(ctx) -> dict:
