@@ -1,7 +1,7 @@
 """Benchmark: ``ds.sweep`` of the 5-state EHS over tolerances against a per-sample ``ds.spectrum``
 loop, in one run.
 
-The sweep: ``models.get("ehs")`` with B uniform +-10 % around its nominal value, tau0 ~ U(60, 100) ms
+The sweep: ``models.get("ehs", preset="bare")`` with B uniform +-10 % around its nominal value, tau0 ~ U(60, 100) ms
 (the critical delay 83.46 ms lies inside), tauSV ~ U(3, 7) ms; N samples (default 100 000), in a
 subprocess whose time and peak memory (ru_maxrss) are reported.  The baseline: ``ds.spectrum`` (the
 certified default) of a random subset of the same samples, one call per sample, single-threaded
@@ -27,7 +27,7 @@ import scipy.stats as st
 import delaystab as ds
 from delaystab.sweep import sweep
 n, jobs, seed = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
-m = ds.models.get("ehs")
+m = ds.models.get("ehs", preset="bare")
 B = m.parameters["B"]
 dists = {"B": st.uniform(0.9 * B, 0.2 * B), "tau0": st.uniform(0.06, 0.04),
          "tauSV": st.uniform(0.003, 0.004)}
@@ -81,7 +81,7 @@ def main():
 
     import delaystab as ds
     from delaystab._linalg import blas_single
-    m = ds.models.get("ehs")
+    m = ds.models.get("ehs", preset="bare")
     sub = res["subset"]
     names = list(sub["params"])
     pts = [{k: sub["params"][k][i] for k in names} for i in range(len(sub["index"]))]

@@ -56,7 +56,7 @@ def test_primary_abscissa_is_lambert_w(primary_sweep):
 
 
 def test_ehs_abscissas_equal_spectrum():
-    m = ds.models.get("ehs")
+    m = ds.models.get("ehs", preset="bare")
     B = m.parameters["B"]
     dists = {"B": st.uniform(0.9 * B, 0.2 * B), "tau0": st.uniform(0.06, 0.04),
              "tauSV": st.uniform(0.003, 0.004)}
@@ -95,7 +95,7 @@ def test_reproducible_and_chunk_independent_of_order():
 
 
 def test_refused_samples_are_failed_not_dropped():
-    m = ds.models.get("ehs")
+    m = ds.models.get("ehs", preset="bare")
     # a bulk modulus N(7e8, 4e8) is negative in ~4 % of the samples: the model refuses them
     r = sweep(m, {"B": st.norm(7e8, 4e8)}, 300, seed=1)
     neg = r.parameters["B"] <= 0

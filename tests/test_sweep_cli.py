@@ -42,14 +42,16 @@ def test_sweep_command_json_figure_and_resume(tmp_path, capsys):
 
 
 def test_sweep_command_jobs_and_form(capsys):
-    assert main(["sweep", "ehs", "--form", "reduced", "--dist", "tau0=uniform:0.06:0.1",
-                 "--dist", "B=normal:6.9e8:3e7", "-n", "200", "--jobs", "2"]) == 0
+    assert main(["sweep", "ehs", "--preset", "bare", "--form", "reduced", "--dist",
+                 "tau0=uniform:0.06:0.1", "--dist", "B=normal:6.9e8:3e7", "-n", "200",
+                 "--jobs", "2"]) == 0
     out = capsys.readouterr().out
     assert "influence on the abscissa" in out and "tau0 +" in out
 
 
 def test_refused_samples_exit_1(capsys):
-    assert main(["sweep", "ehs", "--dist", "B=normal:7e8:4e8", "-n", "200", "--quiet"]) == 1
+    assert main(["sweep", "ehs", "--preset", "bare", "--dist", "B=normal:7e8:4e8", "-n", "200",
+                 "--quiet"]) == 1
 
 
 @pytest.mark.parametrize("args, match", [

@@ -19,7 +19,7 @@ from delaystab.sweep import critical_delay_sensitivity, sweep, worst_case
 
 PRIMARY = ds.models.get("ehs-primary")
 K = PRIMARY.parameters["k"]
-EHS = ds.models.get("ehs")
+EHS = ds.models.get("ehs", preset="bare")
 
 
 def test_worst_case_primary_is_the_box_corner(close_figures):
