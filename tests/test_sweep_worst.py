@@ -43,8 +43,7 @@ def test_sensitivity_primary_closed_form(close_figures):
     r = critical_delay_sensitivity(PRIMARY)
     assert r.value == pytest.approx(math.pi / (2 * K), rel=1e-11)
     assert r.omega == pytest.approx(K, rel=1e-9)          # the crossing is at i k
-    assert r.certified and r.bracket[0] <= math.pi / (2 * K) * (1 + 1e-9)
-    assert r.bracket[1] >= math.pi / (2 * K) * (1 - 1e-9) and r.bracket[1] - r.bracket[0] < 1e-9
+    assert r.certified and r.direction == 1 and r.method == "closed form"
     assert r.derivatives["k"] == pytest.approx(-math.pi / (2 * K ** 2), rel=1e-7)
     assert r.elasticities["k"] == pytest.approx(-1.0, rel=1e-7)
     # the other parameters enter only through kA (not given): they do not move tau_c
@@ -68,7 +67,7 @@ def test_sensitivity_ehs_against_finite_differences():
 
 def test_sensitivity_stable_range_and_bad_arguments():
     r = critical_delay_sensitivity(PRIMARY, hi=0.05)
-    assert r.value is None and "stable for every" in r.message and r.derivatives == {}
+    assert r.value is None and "stable on" in r.message and r.derivatives == {}
     with pytest.raises(ValueError, match="names: 'zz'"):
         critical_delay_sensitivity(PRIMARY, names=["zz"])
     with pytest.raises(ValueError, match="at: give"):

@@ -272,7 +272,8 @@ class QPBatch:
         """
         lam = np.array(lam, dtype=complex).ravel()
         c = np.asarray(c, dtype=np.intp).ravel()
-        lam, ok = newton_qp(self._terms, self.H.T, c, lam, maxit=maxit)
+        # tol: error left after the last step below 1e-13 relative (rounding level)
+        lam, ok = newton_qp(self._terms, self.H.T, c, lam, tol=1e-13, maxit=maxit)
         good = np.flatnonzero(ok)
         if good.size:
             f, _, mag = self.evaluate(lam[good], c[good])

@@ -5,8 +5,9 @@ sweep with a bounded quasi-Newton method (L-BFGS-B in the unit box of the parame
 forward-difference gradient of every iterate computed as one batch of the sweep's evaluator) and
 reports the optimum with its certified ``spectrum``.
 
-``critical_delay_sensitivity(model_or_family, at)`` gives d tau_c / d p for every parameter p:
-at a crossing s = i omega of det Delta(s; p, tau) = 0 the two real equations
+``critical_delay_sensitivity(model_or_family, at)`` takes the critical delay tau_c and its crossing
+frequency from :func:`delaystab.charts.critical_delay` and gives d tau_c / d p for every parameter p:
+at the crossing s = i omega of det Delta(s; p, tau) = 0 the two real equations
 F(omega, tau; p) = (Re, Im) det Delta(i omega; p, tau) = 0 define omega(p) and tau_c(p), and the
 implicit function theorem gives
 
@@ -26,6 +27,7 @@ from scipy.optimize import minimize
 
 from .. import _checks
 from .._json import jsonable
+from ..charts import critical_delay
 from ..spectrum import spectrum
 from ._evaluate import evaluate_points, reference_roots
 from ._sweep import _family
@@ -212,14 +214,13 @@ class DelaySensitivity:
     delay : str
         The delay parameter (``"tau0"``).
     value : float or None
-        The smallest delay in [lo, hi] at which the loop loses stability (s); None when it is
-        stable over the whole range (or unstable at ``lo``, see ``message``).
+        The smallest delay in (lo, hi] at which the loop loses stability (s), from
+        :func:`delaystab.charts.critical_delay`; None when it is stable over the whole range (or
+        unstable at ``lo``, see ``message``).
     omega : float
         Crossing frequency (rad/s; 0 for a real root crossing at s = 0).
-    bracket : (float, float)
-        A delay with a certified count of 0 and one with roots on or right of the axis (within
-        rounding), |hi - lo| <= 1e-8 tau_c; ``value`` is the Newton solution of the crossing
-        equations inside it.
+    direction : int or None
+        sign Re d lambda / d tau at the crossing (+1: into the right half-plane).
     derivatives : dict
         ``{name: d tau_c / d p}`` (s per unit of p).
     elasticities : dict
@@ -228,19 +229,22 @@ class DelaySensitivity:
     parameters : dict
         The point.
     certified : bool
-        Both ends of the bracket have certified counts (the crossing is in the bracket; that no
-        earlier crossing lies between the scan points is not proven).
+        ``critical_delay``'s certificate: the counts at ``lo`` (0), just below (0) and just above
+        the critical delay (> 0) are proven.
+    method : str
+        How ``critical_delay`` found it (``'closed form'`` or ``'continuation'``).
     message : str
     """
 
     delay: str
     value: float | None
     omega: float
-    bracket: tuple
+    direction: int | None
     derivatives: dict
     elasticities: dict
     parameters: dict
     certified: bool
+    method: str = ""
     message: str = ""
 
     def to_dict(self) -> dict:
@@ -268,67 +272,6 @@ class DelaySensitivity:
         return plot_sensitivity(self, **kwargs)
 
 
-def _unstable_at(family, fixed, names, rows, refs):
-    out = evaluate_points(family, fixed, names, rows, refs)
-    bad = out["method"] == 4
-    if np.any(bad):
-        raise ValueError(f"the family refuses the delay {rows[np.flatnonzero(bad)[0], -1]!r}: "
-                         f"{out['errors'][0][1] if out['errors'] else ''}")
-    return (out["n_unstable"] > 0) | out["on_axis"], out
-
-
-def _crossing(family, fixed, point, delay, lo, hi, n_scan):
-    """First loss of stability in [lo, hi]: scan, certified bisection to 1e-8, then Newton on the
-    crossing equations F(omega, tau) = det Delta(i omega; tau) = 0 inside the bracket."""
-    names = tuple(point) + (delay,)
-    base = np.array([point[k] for k in point], float)
-    taus = np.linspace(lo, hi, n_scan)
-    rows = np.column_stack([np.tile(base, (n_scan, 1)), taus])
-    refs = reference_roots(family, fixed, names, rows[[0, n_scan // 2, n_scan - 1]],
-                           rows.min(axis=0), rows.max(axis=0))
-    uns, out = _unstable_at(family, fixed, names, rows, refs)
-    if uns[0]:
-        return None, math.nan, (lo, lo), False, f"unstable already at {delay} = {lo:g}"
-    j = int(np.argmax(uns)) if uns.any() else -1
-    if j < 0:
-        return None, math.nan, (hi, hi), bool(out["certified"].all()), \
-            f"stable for every {delay} in [{lo:g}, {hi:g}] (scanned at {n_scan} points)"
-    a, b = taus[j - 1], taus[j]
-    cert = bool(out["certified"][j - 1] and out["certified"][j])
-    root = out["root"][j]
-    while b - a > 1e-8 * b:
-        mids = np.linspace(a, b, 10)[1:-1]
-        r = np.column_stack([np.tile(base, (mids.size, 1)), mids])
-        u, o = _unstable_at(family, fixed, names, r, refs)
-        k = int(np.argmax(u)) if u.any() else mids.size
-        cert = cert and bool(o["certified"].all())
-        if k < mids.size:
-            root = o["root"][k]
-        a, b = (mids[k - 1] if k > 0 else a), (mids[k] if k < mids.size else b)
-    kw = {**fixed, **point}
-    w, t = abs(float(root.imag)), 0.5 * (a + b)
-    if w == 0.0:          # a real root crossing at s = 0: one real equation in tau
-        for _ in range(30):
-            f0 = _char(family, {}, {**kw, delay: t}, 0.0).real
-            ht = 1e-7 * t
-            ft = (_char(family, {}, {**kw, delay: t + ht}, 0.0).real
-                  - _char(family, {}, {**kw, delay: t - ht}, 0.0).real) / (2 * ht)
-            step = f0 / ft
-            t -= step
-            if abs(step) <= 1e-15 * t:
-                break
-    else:
-        for _ in range(30):
-            J, F = _jacobian(family, fixed, point, delay, t, w)
-            dw, dt = np.linalg.solve(J, -np.array([F.real, F.imag]))
-            w, t = w + dw, t + dt
-            if abs(dt) <= 1e-15 * t and abs(dw) <= 1e-13 * w:
-                break
-    if not (a - 1e-9 * b <= t <= b + 1e-9 * b and np.isfinite(t)):
-        t = 0.5 * (a + b)  # Newton left the certified bracket: keep the bisection's value
-    return float(t), float(w), (float(a), float(b)), cert, ""
-
-
 def _jacobian(family, fixed, point, delay, tau, omega, rel_step=1e-7):
     """J = [[Re F_omega, Re F_tau], [Im F_omega, Im F_tau]] and F at (omega, tau)."""
     s = 1j * omega
@@ -347,8 +290,7 @@ def _char(family, fixed, kw, s):
 
 
 def critical_delay_sensitivity(model_or_family, at=None, *, delay: str = "tau0", names=None,
-                               lo: float = 0.0, hi=None, fixed=None, n_scan: int = 64,
-                               rel_step: float = 1e-6):
+                               lo: float = 0.0, hi=None, fixed=None, rel_step: float = 1e-6):
     r"""The critical delay at a parameter point and d tau_c / d p for each parameter p.
 
     Parameters
@@ -365,8 +307,6 @@ def critical_delay_sensitivity(model_or_family, at=None, *, delay: str = "tau0",
         at least 0.1 s).
     fixed : dict, optional
         Non-swept keyword arguments of the family (e.g. ``{"form": "reduced"}``).
-    n_scan : int
-        Scan points before the certified bisection.
     rel_step : float
         Relative step of the central differences of det Delta in each parameter.
 
@@ -404,14 +344,16 @@ def critical_delay_sensitivity(model_or_family, at=None, *, delay: str = "tau0",
     tau_at = float(at.get(delay, model.parameters[delay] if model is not None else 0.0))
     lo = _checks.nonnegative(lo, "lo")
     hi = max(4.0 * tau_at, 0.1) if hi is None else _checks.real(hi, "hi", lo=lo, lo_open=True)
-    n_scan = _checks.integer(n_scan, "n_scan", lo=3, hi=100_000)
     rel_step = _checks.real(rel_step, "rel_step", lo=1e-12, hi=1e-2)
     names = [k for k in point] if names is None else list(names)
     for k in names:
         if k not in point:
             raise ValueError(f"names: {k!r} is not a numeric parameter of the point "
                              f"({', '.join(point)})")
-    value, omega, bracket, cert, msg = _crossing(family, fixed, point, delay, lo, hi, n_scan)
+    cd = critical_delay(model if model is not None else family, delay, lo=lo, hi=hi,
+                        fixed={**point, **fixed}, certify=True)
+    value = cd.value
+    omega = float(cd.omega) if cd.omega is not None else math.nan
     derivs, elast = {}, {}
     if value is not None:
         base = {**point, delay: value}
@@ -432,6 +374,7 @@ def critical_delay_sensitivity(model_or_family, at=None, *, delay: str = "tau0",
                 dt = float(np.linalg.solve(J, -np.array([F_p.real, F_p.imag]))[1])
             derivs[k] = dt
             elast[k] = dt * point[k] / value
-    return DelaySensitivity(delay=delay, value=value, omega=omega, bracket=bracket,
+    return DelaySensitivity(delay=delay, value=value, omega=omega, direction=cd.direction,
                             derivatives=derivs, elasticities=elast,
-                            parameters={**point, delay: tau_at}, certified=cert, message=msg)
+                            parameters={**point, delay: tau_at}, certified=bool(cd.certified),
+                            method=cd.method, message=cd.message)
