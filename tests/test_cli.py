@@ -366,3 +366,20 @@ def test_roots_table_is_the_reports(capsys):
     for r, ln in zip(rows, lines[head + 1:]):
         assert ln.split()[:3] == r[:3] and ln.rstrip().endswith(r[-1])
     assert "mean pressure (leakage)" in out and "position loop: dominant root -27.1311" in out
+
+
+def test_simulate_prints_the_simulators_notes_and_keeps_the_spool_in_its_stroke(capsys, tmp_path):
+    """A 5 V step drives the spool to its stop: the run reports it in one line from res.notes
+    (the simulator's own sentence), and the CSV shows |x5| <= x5max (issue 12)."""
+    import numpy as np
+    csv = tmp_path / "s.csv"
+    code, out, err = run(["simulate", "ehs", "--preset", "bare", "--t-end", "0.05", "--step", "5",
+                          "--csv", str(csv)], capsys)
+    assert code == 0, err
+    notes = [ln for ln in out.splitlines() if ln.startswith("note: ")]
+    assert notes and "x5 reached its upper bound" in notes[0]
+    from delaystab import models
+    x5max = models.get("ehs", preset="bare").parameters["x5max"]
+    data = np.genfromtxt(csv, delimiter=",", names=True)
+    # the stop is located by an event to the solver tolerance: 6e-7 relative seen (models: ~7e-6)
+    assert np.max(np.abs(data["x5"])) <= x5max * (1 + 1e-5)

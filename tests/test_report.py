@@ -1,6 +1,7 @@
 """Reports of every paper model at reduced resolution: HTML parsed, PDF text extracted."""
 from __future__ import annotations
 
+import functools
 import json
 import re
 from html.parser import HTMLParser
@@ -132,10 +133,16 @@ def test_html(reports, name):
             assert f">{number}<" in html
 
 
-def _pdf_text(path):
+@functools.lru_cache(maxsize=None)
+def _pdf_pages(path: str, mtime_ns: int) -> tuple:
+    """The text of every page (extracted once per file version: several tests read each PDF)."""
     pypdf = pytest.importorskip("pypdf")
-    r = pypdf.PdfReader(str(path))
-    return len(r.pages), "\n".join(p.extract_text() or "" for p in r.pages)
+    return tuple(p.extract_text() or "" for p in pypdf.PdfReader(path).pages)
+
+
+def _pdf_text(path):
+    pages = _pdf_pages(str(path), Path(path).stat().st_mtime_ns)
+    return len(pages), "\n".join(pages)
 
 
 def _norm(s):
@@ -153,6 +160,8 @@ def test_pdf(reports, name):
     assert f"page1of{pages}" in flat and f"page{pages}of{pages}" in flat
     # Unicode text is real text
     assert "τ0" in text or "τ" in text
+    # the assumptions box is in the PDF too (it was once dropped there): heading and a sentence
+    assert "Assumptions" in flat and _norm("Parameters: preset") in flat
     # the numbers of the margins table are in the PDF text
     rep_margins = _margins_cells(out / f"{name}.html")
     assert rep_margins, "no margins table in the HTML"
@@ -279,8 +288,8 @@ def test_figures_have_labelled_axes_with_units(reports, name):
 def test_pdf_keeps_notes_and_code_blocks_on_one_page(reports, name):
     """A note or code block is never split across two PDF pages."""
     out, _ = reports
-    pypdf = pytest.importorskip("pypdf")
-    pages = [_norm(p.extract_text() or "") for p in pypdf.PdfReader(str(out / f"{name}.pdf")).pages]
+    path = out / f"{name}.pdf"
+    pages = [_norm(p) for p in _pdf_pages(str(path), path.stat().st_mtime_ns)]
     html = (out / f"{name}.html").read_text(encoding="utf-8")
     import html as _html
     blocks = re.findall(r'<pre class="code">(.*?)</pre>', html, re.S) + \

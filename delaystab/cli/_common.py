@@ -299,28 +299,22 @@ def model_label(model) -> str:
 
 
 def readouts(model, m=None) -> list:
-    """Critical delay (``charts.critical_delay`` of the model's own delay, certified) and critical
+    """Critical delay (the stable window of the model's own delay around its nominal value,
+    ``report.delaywindow.delay_window``, certified) and critical
     gain (k GM from the exact margins ``m``, computed here for a model with an open loop when not
     given; stable closed loops only) as lines for the terminal."""
-    from ..charts import critical_delay
+    from ..report.delaywindow import delay_window, window_text
     p, d = model.parameters, model.delay_parameter or "tau0"
     out = []
     if d in p:
         try:
-            c = critical_delay(model, d, certify=True)
+            w = delay_window(model, d)
         except (ValueError, TypeError, ArithmeticError, RuntimeError) as exc:
             out.append(f"critical delay: not found ({one_line(exc, 160)})")
         else:
-            cert = "certified" if c.certified else "NOT certified"
-            if c.value is None:
-                out.append(f"critical delay: no crossing of {d} in ({c.lo:g}, {c.hi:g}] s"
-                           + ("" if c.stable_at_lo else f" (unstable already at {d} = {c.lo:g} s)"))
-            elif c.value < p[d]:
-                out.append(f"critical delay: stable only for {d} < {c.value:.6g} s; UNSTABLE at the "
-                           f"nominal {p[d]:.6g} s ({cert}, {c.method})")
-            else:
-                out.append(f"critical delay: {d} = {c.value:.6g} s (nominal {p[d]:.6g} s; a root "
-                           f"pair crosses at {c.omega:.6g} rad/s; {cert}, {c.method})")
+            cert = ("" if w.value is None else
+                    f" ({'certified' if w.certified else 'NOT certified'}, {w.method})")
+            out.append(f"critical delay: {window_text(w, d, ascii=True)}{cert}")
     if m is None:
         from ..frequency import margins
         try:

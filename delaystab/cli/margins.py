@@ -72,7 +72,7 @@ def run(args) -> int:
     if args.output:
         save_figure(_frequency.bode(loop, orders=orders).plot(), args.output)
     if args.nyquist and nyq is not None:
-        save_figure(nyq.plot(), args.nyquist, "--nyquist")
+        save_figure(nyq.plot(margins=m), args.nyquist, "--nyquist")
     if not args.quiet:
         tau0 = model.parameters.get("tau0")
         if model.loop_form:

@@ -72,7 +72,7 @@ def run(args) -> int:
             check_writable(p, opt)
     model = model_from_args(args)
     step = default_step(model) if args.step is None else args.step
-    kw = {}
+    kw = {"on_failure": "return"}  # a run that stops early is written and reported (exit 1)
     if args.rtol is not None:
         kw["rtol"] = args.rtol
     if args.method:
@@ -134,6 +134,8 @@ def _print_summary(args, model, res, step, elapsed):
         xi = x[i]
         print(f"{n:>8}  {units[i]:>5}  {xi[0]:>13.6g}  {xi[-1]:>13.6g}  {xi.min():>13.6g}  "
               f"{xi.max():>13.6g}")
+    for note in res.notes:  # stroke limits reached, cavitation, ... (the simulator's sentences)
+        print(f"note: {one_line(note, 300)}")
     for name, (lo, hi) in (res.bounds_violations or {}).items():
         print(f"warning: {name} left its physical range (reached {lo:.4g} ... {hi:.4g}): the model "
               "does not describe this (saturation/cavitation); use a smaller --step")

@@ -139,9 +139,12 @@ class Context:
 
     @property
     def critical(self):
-        """(critical delay in s, crossing frequency in rad/s, how it was found) of this model's
-        own delay at the nominal gain, or None if no crossing was found."""
-        return self._get("critical", lambda: _critical_delay(self))
+        """The stable window of this model's own delay around its nominal value at the nominal
+        gain (:func:`delaystab.report.delaywindow.delay_window`): ``.value`` the delay at which
+        the model loses stability, ``.lower`` a lower end above 0 (a smaller delay destabilises),
+        ``.intervals``, ``.mode`` of the crossing root, ``.certified``."""
+        from .delaywindow import delay_window
+        return self._get("critical", lambda: delay_window(self.model, self.delay_name))
 
     @property
     def branches(self) -> dict:
@@ -263,10 +266,11 @@ class Context:
 
     @property
     def step_t_end(self) -> float:
-        """Length of the step run: 12 time constants of the position loop, within [0.1, 2] s."""
+        """Length of the step run: 12 time constants of the position loop, within [0.1, 6] s
+        (a lightly damped loaded surface, Re = -1.25 1/s, settles to 2 % in about 1.7 s)."""
         pos = self.optional("position_root")
         tc = 1.0 / abs(pos.real) if pos is not None and pos.real < 0 else 0.1
-        return float(min(max(12.0 * tc, 0.1), 2.0))
+        return float(min(max(12.0 * tc, 0.1), 6.0))
 
     @property
     def small_step(self) -> float:
@@ -275,32 +279,20 @@ class Context:
         return STEP_ROD * float(self.params.get("kT", 1.0)) if self.paper_model else STEP_ROD
 
 
-def _critical_delay(ctx, branch=None):
-    """The model's own delay at which it first loses stability (``charts.critical_delay``: from
-    the exact crossing structure, the counts on both sides proven), or None."""
-    from ..charts import critical_delay
-    fixed = {"branch": branch} if branch is not None else None
-    c = critical_delay(ctx.model, ctx.delay_name, fixed=fixed, certify=True)
-    if c.value is None:
-        return None
-    how = (f"{c.method}; the counts 0 below and > 0 above it are "
-           + ("certified" if c.certified else f"NOT certified ({c.message})"))
-    return float(c.value), (None if c.omega is None else float(c.omega)), how
-
-
 def _branches(ctx):
     from ..models import HydraulicModel
     from ..spectrum import spectrum
+    from .delaywindow import delay_window
     if not isinstance(ctx.model, HydraulicModel):
         raise NotApplicable("the model has no valve branches")
     out = {}
     for b in (+1, -1):
         sp = spectrum(ctx.model.linear_dde(branch=b), n_roots=ctx.res["n_roots"])
         pos = complex(ctx.model.position_root(branch=b))
-        crit = _critical_delay(ctx, branch=b)
+        win = delay_window(ctx.model, ctx.delay_name, fixed={"branch": b})
         out[b] = {"position_root": pos, "abscissa": float(sp.abscissa), "stable": bool(sp.stable),
-                  "certified": bool(sp.certified),
-                  "critical_delay": None if crit is None else crit[0]}
+                  "certified": bool(sp.certified), "critical_delay": win.value,
+                  "stable_delay_lower": win.lower}
     return out
 
 

@@ -88,6 +88,23 @@ def _draw(pdf, b):
         _table(pdf, b, kv=True)
     elif b.kind == "figure":
         _figure(pdf, b)
+    elif b.kind == "bullets":
+        _bullets(pdf, b)
+
+
+def _bullets(pdf, block):
+    """A boxed list (the assumptions): its heading, then one filled paragraph per item."""
+    pdf.set_fill_color(*_COLORS["note"])
+    if block.caption:
+        pdf.set_font("DejaVu", "B", 9)
+        pdf.multi_cell(0, 5, block.caption, fill=True, padding=(1.5, 2, 0.5, 2), new_x="LMARGIN",
+                       new_y="NEXT")
+    pdf.set_font("DejaVu", "", 8.5)
+    for item in block.items:
+        pdf.multi_cell(0, 4.4, "•  " + " ".join(str(item).split()), fill=True,
+                       padding=(0.4, 2, 0.4, 3), new_x="LMARGIN", new_y="NEXT", align="L")
+    pdf.set_fill_color(255, 255, 255)
+    pdf.ln(2)
 
 
 class _Measure:

@@ -6,13 +6,17 @@ from __future__ import annotations
 
 import math
 
+from .delaywindow import window_text
+
 __all__ = ["summary", "SUMMARY_KEYS"]
 
 SUMMARY_KEYS = ("model", "preset", "position_root", "position_damping", "abscissa",
                 "critical_delay", "critical_gain", "gm", "pm_deg", "dm", "stable", "validation",
                 "assumptions", "step", "bandwidth", "peak_sensitivity")
 # and: overrides, n_unstable, marginal (a root on the imaginary axis), certified, abscissa_mode (what the rightmost root is),
-# critical_delay_parameter/_omega/_method, validation_reason, peak_sensitivity_omega,
+# critical_delay_parameter/_omega/_mode/_certified/_method, stable_delay_lower (the stable
+# window's lower end above 0: a smaller delay destabilises), stable_delay_intervals (every stable
+# interval of the delay in stable_delay_searched), validation_reason, peak_sensitivity_omega,
 # branches (per valve branch of a hydraulic model), missing (key -> why it is None)
 
 
@@ -66,10 +70,23 @@ def summary(ctx) -> dict:
         out["abscissa_mode"] = labels[0]
     out["assumptions"] = ctx.optional("assumptions")
     out["critical_delay_parameter"] = ctx.delay_name
-    crit = ctx.optional("critical")
-    if crit is not None:
-        out["critical_delay"], out["critical_delay_omega"] = crit[0], _finite(crit[1])
-        out["critical_delay_method"] = crit[2]
+    win = ctx.optional("critical")
+    if win is not None:
+        out["critical_delay"] = win.value
+        out["critical_delay_omega"] = win.omega
+        out["critical_delay_mode"] = win.mode
+        out["critical_delay_certified"] = bool(win.value is not None and win.certified)
+        out["critical_delay_method"] = (
+            f"{win.method}; the counts 0 below and > 0 above it are "
+            + ("certified" if win.certified else f"NOT certified ({win.message})")
+            if win.value is not None else f"{win.method}: {win.message}")
+        out["stable_delay_lower"] = win.lower
+        out["stable_delay_intervals"] = [list(iv) for iv in win.intervals]
+        out["stable_delay_searched"] = [0.0, win.hi]
+        if win.value is None:
+            missing["critical_delay"] = window_text(win, ascii=True)
+    else:
+        missing["critical_delay"] = f"critical delay: {ctx.error('critical')}"
     br = ctx.optional("branches")
     if br is not None:
         out["branches"] = {("x5>=0" if b > 0 else "x5<0"): {
@@ -77,7 +94,8 @@ def summary(ctx) -> dict:
             "position_damping": (float(-v["position_root"].real / abs(v["position_root"]))
                                  if abs(v["position_root"]) > 0 else None),
             "abscissa": v["abscissa"], "stable": v["stable"],
-            "critical_delay": v["critical_delay"]} for b, v in br.items()}
+            "critical_delay": v["critical_delay"],
+            "stable_delay_lower": v["stable_delay_lower"]} for b, v in br.items()}
     v = ctx.optional("validation")
     if v is not None:
         out["validation"], out["validation_reason"] = v.verdict, v.reason
@@ -91,7 +109,8 @@ def summary(ctx) -> dict:
                        "overshoot": _finite(sm.overshoot),
                        "steady_state_error": _finite(sm.steady_state_error),
                        "size": {"reference": ctx.small_step, "unit": ctx.model.input_unit,
-                                "rod_travel_m": sm.reference}}
+                                "rod_travel_m": sm.reference},
+                       "t_end": float(st[0].t[-1])}
     elif ctx.error("step") is not None:  # failed or not applicable: say why
         missing["step"] = f"step response: {ctx.error('step')}"
     out["missing"] = {k: v for k, v in missing.items() if out.get(k) is None}

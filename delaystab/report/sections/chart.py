@@ -80,9 +80,10 @@ def build(sec, ctx):
         items.append((f"first crossing curve above the operating point (at {x[0]} = "
                       f"{fnum(op[0], 5)} {_UNITS.get(x[0], '')})".replace(" )", ")"),
                       f"{y[0]} = {fnum(crit[0], 5)}{unit}, ω = {fnum(crit[1], 5)} rad/s"))
-    exact = ctx.optional("critical")
-    if crit is not None and exact is not None and y[0] == ctx.delay_name:
+    win = ctx.optional("critical")
+    if (crit is not None and win is not None and win.stable_at_nominal and win.value is not None
+            and y[0] == ctx.delay_name):
         items.append(("critical delay from the exact crossing structure (charts.critical_delay)",
-                      f"{fnum(exact[0], 6)} s: the chart's curve agrees to "
-                      f"{fnum(abs(crit[0] - exact[0]) / exact[0], 2)} (relative)"))
+                      f"{fnum(win.value, 6)} s: the chart's curve agrees to "
+                      f"{fnum(abs(crit[0] - win.value) / win.value, 2)} (relative)"))
     sec.add(KeyValues(items, caption="Chart summary"))

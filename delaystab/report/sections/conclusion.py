@@ -5,6 +5,7 @@ import math
 
 from ..content import Paragraph
 from .._format import fnum
+from ..delaywindow import window_text
 from ..summary import summary
 
 TITLE = "Conclusion"
@@ -59,14 +60,18 @@ def build(sec, ctx):
         words.append(f"The {ctx.name} loop is NOT stable{at}: {s['n_unstable']} characteristic roots "
                      f"have Re λ > 0 (abscissa {fnum(s['abscissa'], 5)} 1/s). It has no stability "
                      "margins: the gain and phase figures are distances to the nearest crossings.")
+        win = ctx.optional("critical")
+        if win is not None:
+            words.append(f"In its own delay {ctx.delay_name}: {window_text(win)}.")
     m = ctx.optional("margins")
     if s["stable"] and m is not None and m.stable is True:
         gdb = f" ({fnum(20 * math.log10(m.gm), 3)} dB)" if 0 < m.gm < math.inf else ""
         words.append(f"Exact margins: gain margin {fnum(m.gm, 4)}{gdb}, phase margin "
                      f"{fnum(m.pm, 4)}°, delay margin {fnum(m.dm, 4)} s.")
-        if s["critical_delay"] is not None:
-            words.append(f"Critical delay: the loop loses stability when τ0 reaches "
-                         f"{fnum(s['critical_delay'], 5)} s (at the nominal gain).")
+        win = ctx.optional("critical")
+        if win is not None:
+            d = "τ0" if ctx.delay_name == "tau0" else ctx.delay_name
+            words.append(f"Critical delay (at the nominal gain): the loop {window_text(win, d)}.")
         if s["critical_gain"] is not None:
             words.append(f"Critical gain: at the nominal delay the loop gain may grow to "
                          f"k·GM = {fnum(s['critical_gain'], 5)} 1/s.")

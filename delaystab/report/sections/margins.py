@@ -98,5 +98,5 @@ def build(sec, ctx):
     sec.add(Paragraph(f"Nyquist with the exact delay: clockwise encirclements of −1 N = {ny.N}, "
                       f"open-loop unstable poles P = {ny.P}, closed-loop unstable roots Z = N + P = "
                       f"{ny.Z}" + (f" (spectrum: {sp.n_unstable})." if sp is not None else ".")))
-    sec.add(figure_block(ny.plot(), "Nyquist curve of the exact-delay loop (Re L, Im L; it "
+    sec.add(figure_block(ny.plot(margins=m), "Nyquist curve of the exact-delay loop (Re L, Im L; it "
                          "spirals into the origin); the critical point −1 is marked."))

@@ -7,6 +7,7 @@ import math
 
 from ..content import Bullets, KeyValues, Paragraph, Table
 from .._format import fnum
+from ..delaywindow import window_text
 from ..summary import summary
 
 TITLE = "Summary"
@@ -57,7 +58,6 @@ def _warnings(sec, ctx, s):
 
 def _verdict(sec, ctx, s):
     name, d = ctx.name, delay_symbol(ctx.delay_name)
-    nominal = ctx.params.get(ctx.delay_name)
     if s["stable"] is None:
         sec.add(Paragraph("The stability at the operating point could not be determined: "
                           + s["missing"].get("stable", "the spectrum was not computed") + ".",
@@ -81,14 +81,14 @@ def _verdict(sec, ctx, s):
         sec.add(Paragraph(f"The {name} loop is UNSTABLE at the operating point: {s['n_unstable']} "
                           f"characteristic roots have Re λ > 0 (the rightmost at "
                           f"{fnum(sp.roots[0], 5)} 1/s). It has no stability margins: the gain and "
-                          "phase figures below are the distances to the nearest crossings.",
-                          style="verdict-bad"))
+                          "phase figures below are the distances to the nearest crossings."
+                          + _unstable_window(ctx, d), style="verdict-bad"))
         return
     cert = " (certified root count)" if s["certified"] else " (the root count is NOT certified)"
     words = f"The {name} loop is stable at the operating point{cert}"
-    if s["critical_delay"] is not None:
-        words += (f"; it loses stability when {d} reaches {fnum(1e3 * s['critical_delay'], 4)} ms "
-                  f"(nominal {fnum(1e3 * nominal, 4)} ms)")
+    win = ctx.optional("critical")
+    if win is not None and (win.value is not None or win.lower is not None):
+        words += "; " + window_text(win, d, short=True)
     sec.add(Paragraph(words + ".", style="verdict-ok"))
 
 
@@ -99,25 +99,19 @@ def _items(ctx, s) -> list:
     if pos is not None:
         items.append(("dominant pole of the position loop" if pos.real < 0 else
                       "rightmost root of the position loop", root_text(pos)))
-    nominal = p.get(ctx.delay_name)
-    if s["critical_delay"] is not None and nominal is not None and s["critical_delay"] < nominal:
-        items.append((f"critical delay {d} (this model's delay)",
-                      f"stable only for {d} below {delay_text(s['critical_delay'])}; at the nominal "
-                      f"{delay_text(nominal, 4)} it is unstable"))
-    elif s["critical_delay"] is not None:
-        w = s.get("critical_delay_omega")
-        items.append((f"critical delay {d} (this model's delay)",
-                      f"{delay_text(s['critical_delay'])}; nominal {delay_text(nominal, 4)}"
-                      + (f"; a root pair crosses at ω = {fnum(w, 5)} rad/s" if w else "")))
-    elif s["stable"]:
-        items.append((f"critical delay {d}", "no crossing found in the searched range"))
+    win = ctx.optional("critical")
+    if win is not None:
+        cert = ("" if win.value is None else
+                " (certified)" if win.certified else " (NOT certified)")
+        items.append((f"critical delay {d} (this model's delay)", window_text(win, d) + cert))
     m = ctx.optional("margins")
     if m is not None:
         gdb = f" ({fnum(20 * math.log10(m.gm), 3)} dB)" if 0 < m.gm < math.inf else ""
         if m.stable is True:
             items.append(("gain / phase / delay margin" if ctx.model.loop_form else
                           "margins at the controller (DM: extra delay in series there, not τ0)",
-                          f"GM {fnum(m.gm, 4)}{gdb}, PM {fnum(m.pm, 4)}°, DM {delay_text(m.dm, 4)}"))
+                          f"GM {fnum(m.gm, 4)}{gdb}, PM {fnum(m.pm, 4)}°, DM {delay_text(m.dm, 4)}"
+                          + _negative_pm(m)))
         else:
             items.append(("nearest crossings (not margins: the loop is unstable)",
                           f"in gain ×{fnum(m.gm, 4)}{gdb}, in phase {fnum(m.pm, 4)}°; "
@@ -146,13 +140,39 @@ def _items(ctx, s) -> list:
     return items
 
 
+def _negative_pm(m) -> str:
+    """What a negative phase margin of a stable closed loop means (the Nyquist curve passes −1 on
+    the far side at that crossover: a phase lead, i.e. a shorter delay, destabilises)."""
+    if not (m.pm < 0 and math.isfinite(m.wgc) and m.wgc > 0):
+        return ""
+    return (f" — a negative PM of a stable loop: at ω = {fnum(m.wgc, 4)} rad/s a phase lead of "
+            f"{fnum(-m.pm, 3)}°, i.e. a loop delay {fnum(-1e3 * math.radians(m.pm) / m.wgc, 3)} ms "
+            "shorter, destabilises it")
+
+
+def _unstable_window(ctx, d) -> str:
+    win = ctx.optional("critical")
+    return "" if win is None else " In its own delay it is " + window_text(win, d).replace(
+        "UNSTABLE at the nominal", "unstable at the nominal") + "."
+
+
 def _step_text(st) -> str:
     def t(v):
         return "–" if v is None else f"{fnum(1e3 * v, 4)} ms"
-    return (f"rise time {t(st.get('rise_time'))}, settling time (2 %) {t(st.get('settling_time'))}, "
+    settle = (t(st["settling_time"]) if st.get("settling_time") is not None else
+              f"not settled within the {fnum(st['t_end'], 3)} s run" if st.get("t_end") else "–")
+    return (f"rise time {t(st.get('rise_time'))}, settling time (2 %) {settle}, "
             f"overshoot {fnum(100 * st['overshoot'], 3) + ' %' if st.get('overshoot') is not None else '–'}"
-            + (f", steady-state error {fnum(st['steady_state_error'], 3)} m"
+            + (f", steady-state error {_length(st['steady_state_error'])}"
                if st.get("steady_state_error") is not None else ""))
+
+
+def _length(v) -> str:
+    """A length in m, in µm or mm where that reads better (a 1 mm step's error: µm)."""
+    a = abs(v)
+    if 0 < a < 1e-3:
+        return f"{fnum(1e6 * v, 3)} µm"
+    return f"{fnum(1e3 * v, 4)} mm" if 0 < a < 1 else f"{fnum(v, 3)} m"
 
 
 def _branch_table(sec, s):
@@ -192,15 +212,48 @@ def _other_modes(sec, ctx, s):
                          if ctx.chart_position_loop else "."), style="note"))
 
 
+def _equivalent(ctx) -> str:
+    """The primary model equivalent to this loop at its gain crossover (``primary_equivalent``)."""
+    fn = getattr(ctx.model, "primary_equivalent", None)
+    if fn is None:
+        return ""
+    try:
+        e = fn()
+    except (ValueError, ArithmeticError):
+        return ""
+    if e.get("n_crossovers", 1) > 1:
+        return (f" The loop has {e['n_crossovers']} gain crossovers (|L(iω)| > 1 again near its "
+                "resonance): no primary model (7) is equivalent to it, and Prop. 2 does not "
+                "describe where it loses stability.")
+    alpha = e.get("alpha")
+    return (f" The equivalent primary model (primary_equivalent()) has k = ωc = {fnum(e['k'], 5)} "
+            f"1/s and τ0 = τ0 + τ + τe = {fnum(1e3 * e['tau0_primary'], 4)} ms (hydromechanical lag "
+            f"τ = {fnum(1e3 * e['tau'], 3)} ms of (5)"
+            + (f", valve lag τe = {fnum(alpha, 4)} τSV" if alpha is not None else "")
+            + "): with one gain crossover it has this loop's critical delay.")
+
+
 def _prop2(sec, ctx, s):
     """What Proposition 2 (kτ0 < π/2 of the primary model) says against this loop's exact limit."""
     from ...exact import primary_critical_delays
     from ...models import PrimaryModel
     p, d = ctx.params, ctx.delay_name
-    if not ctx.model.loop_form or "k" not in p or s["critical_delay"] is None or d != "tau0":
+    dde = ctx.optional("dde")
+    prim = (getattr(dde, "meta", None) or {}).get("primary") or {}
+    if prim.get("applies") is False and prim.get("reason"):
+        sec.add(Paragraph("Proposition 2 (kτ0 < π/2) does not apply to this model: "
+                          f"{prim['reason']}.", style="note"))
+        return
+    if not ctx.model.loop_form or "k" not in p or d != "tau0" or "tau0" not in p:
         return
     k = p["k"]
     t_prop = float(primary_critical_delays(k)[0])
+    if s["critical_delay"] is None:
+        if s["stable"] is False and k * p["tau0"] < math.pi / 2:
+            sec.add(Paragraph(f"What Proposition 2 gets wrong: kτ0 = {fnum(k * p['tau0'], 4)} < π/2 "
+                              "predicts a stable loop at the nominal delay, but this loop is "
+                              "unstable there (see the critical delay above).", style="note"))
+        return
     tc = s["critical_delay"]
     if isinstance(ctx.model, PrimaryModel):
         sec.add(Paragraph(f"This is the primary model of Proposition 2: kτ0 < π/2 is exact here "
@@ -210,17 +263,33 @@ def _prop2(sec, ctx, s):
     text = (f"What Proposition 2 gets wrong: with this loop's gain k = {fnum(k, 5)} 1/s, kτ0 < π/2 "
             f"puts the critical delay at π/(2k) = {fnum(1e3 * t_prop, 4)} ms, but the loop loses "
             f"stability at τ0 = {fnum(1e3 * tc, 4)} ms: ")
-    if over > 0:
+    win = ctx.optional("critical")
+    w = s.get("critical_delay_omega")
+    pos = ctx.optional("position_root")
+    if w and not 0.5 < w / k < 2.0:
+        # not the primary model's crossing near omega = k: a resonance of the loop decides
+        text += (f"the root pair crosses at {fnum(w, 4)} rad/s, far from the primary model's "
+                 f"ω ≈ k = {fnum(k, 4)} rad/s")
+        if pos is not None and pos.imag:
+            text += (f" — the lightly damped mode of the position loop ({fnum(abs(pos.imag), 4)} "
+                     f"rad/s, ζ = {fnum(-pos.real / abs(pos), 2)}), which the first-order primary "
+                     "model does not have")
+        text += "."
+        if win is not None and win.lower is not None:
+            text += (f" Proposition 2 also cannot say that the loop is unstable for τ0 below "
+                     f"{fnum(1e3 * win.lower, 4)} ms: a smaller delay destabilises this loop.")
+    elif over > 0:
         text += (f"Prop. 2 is not conservative here — it allows {fnum(1e3 * over, 3)} ms "
                  f"({fnum(100 * over / tc, 3)} %) more delay than the loop tolerates, because the "
                  "servovalve and hydromechanical lags add to the loop delay.")
+        if "tauSV" in p and p["tauSV"] > 0:
+            alpha = (t_prop - tc) / p["tauSV"]
+            text += (f" Read as the primary model (7), whose τ0 = τ + τe includes the servovalve "
+                     f"as τe = ατSV (6), the exact limit needs α ≈ {fnum(alpha, 3)} (τSV = "
+                     f"{fnum(1e3 * p['tauSV'], 3)} ms).")
     else:
         text += f"Prop. 2 is conservative here by {fnum(-1e3 * over, 3)} ms."
-    if "tauSV" in p and p["tauSV"] > 0:
-        alpha = (t_prop - tc) / p["tauSV"]
-        text += (f" Read as the primary model (7), whose τ0 = τ + τe includes the servovalve as "
-                 f"τe = ατSV (6), the exact limit needs α ≈ {fnum(alpha, 3)} (τSV = "
-                 f"{fnum(1e3 * p['tauSV'], 3)} ms).")
+    text += _equivalent(ctx)
     sec.add(Paragraph(text, style="note"))
 
 
