@@ -14,7 +14,7 @@ from delaystab.spectrum import spectrum  # noqa: E402
 @pytest.fixture(scope="module")
 def valve_truth():
     """The model, the window and per-cell truth: a certified spectrum at every cell."""
-    M = models.get("ehs-valve-delay")
+    M = models.get("ehs-valve-delay", preset="bare")
     k0, t0 = M.parameters["k"], M.parameters["tau0"]
     x, y = ("k", k0 / 25, 4 * k0, 24), ("tau0", t0 / 100, 6 * t0, 20)
     xs, ys = np.linspace(*x[1:]), np.linspace(*y[1:])

@@ -24,7 +24,7 @@ def _checks(ch):
 
 
 def _kt(name, **fixed):
-    M = models.get(name)
+    M = models.get(name, preset="bare")
     k0, t0 = M.parameters["k"], M.parameters["tau0"]
     return stability_chart(M, x=("k", 0.05 * k0, 4 * k0, 20), y=("tau0", 0.2 * t0, 6 * t0, 16),
                            fixed=fixed or None, progress=False)
@@ -38,7 +38,7 @@ def test_ehs_loop_k_tau0():
     assert ch.settings["quasipolynomial"] and ch.diagnostics["qp_rows"] == len(ch.y)
     assert ch.diagnostics["qp_rejected"] == 0
     assert ch.diagnostics["boundary_closed_form_source"].startswith("quasi-polynomial")
-    M = models.get("ehs")
+    M = models.get("ehs", preset="bare")
     k0, t0 = M.parameters["k"], M.parameters["tau0"]
     mat = stability_chart(M, x=("k", 0.05 * k0, 4 * k0, 20), y=("tau0", 0.2 * t0, 6 * t0, 16), progress=False,
                           quasipolynomial=False, boundaries=False, check_every=ch.settings["check_every"])
@@ -64,7 +64,7 @@ def test_ehs_valve_delay():
 
 
 def test_ehs_two_delays_delay_plane():
-    M = models.get("ehs-two-delays")
+    M = models.get("ehs-two-delays", preset="bare")
     t0, tf = M.parameters["tau0"], M.parameters["tau_f"]
     ch = stability_chart(M, x=("tau0", 0.2 * t0, 12 * t0, 18), y=("tau_f", 0.2 * tf, 6 * tf, 15),
                          fixed={"k": 2.0 * M.parameters["k"]}, progress=False)

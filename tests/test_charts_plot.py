@@ -19,7 +19,7 @@ models = pytest.importorskip("delaystab.models")
 
 @pytest.fixture(scope="module")
 def ehs_charts():
-    M = models.get("ehs")
+    M = models.get("ehs", preset="bare")
     k0, t0 = M.parameters["k"], M.parameters["tau0"]
     ax = dict(x=("k", 0.05 * k0, 4 * k0, 24), y=("tau0", 0.2 * t0, 6 * t0, 18), progress=False)
     return M, stability_chart(M, **ax), stability_chart(M, fixed={"form": "reduced"}, **ax)

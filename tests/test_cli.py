@@ -293,14 +293,14 @@ def test_margins_of_an_unstable_loop_have_no_delay_margin(capsys, tmp_path):
     """ehs with tau0 = 0.1 s is unstable (kτ0 far beyond π/2): DM = 0 and the read-out says the
     gain/phase figures are crossings, not margins (issue 13)."""
     js = tmp_path / "m.json"
-    code, out, err = run(["margins", "ehs", "--set", "tau0=0.1", "--json", str(js)], capsys)
+    code, out, err = run(["margins", "ehs", "--preset", "bare", "--set", "tau0=0.1", "--json", str(js)], capsys)
     assert code == 0, err
     d = json.loads(js.read_text())
     assert d["margins"]["stable"] is False and d["margins"]["dm"] == 0
     assert "UNSTABLE" in out and "not margins" in out and "critical gain" not in out
     # the spectrum agrees independently: two roots in the right half-plane
     from delaystab import count_roots, models
-    assert int(count_roots(models.get("ehs", tau0=0.1).linear_dde(), 0.0)) == 2
+    assert int(count_roots(models.get("ehs", preset="bare", tau0=0.1).linear_dde(), 0.0)) == 2
 
 
 # --------------------------------------------------------------------------------------------
@@ -342,7 +342,7 @@ def test_case_insensitive_names_and_presets(capsys, tmp_path):
 def test_simulate_default_step_moves_the_rod_by_1_mm(capsys, tmp_path):
     """Without --step the reference step commands 1 mm of rod travel (x = kT x1 for the EHS)."""
     csv = tmp_path / "s.csv"
-    code, out, err = run(["simulate", "ehs", "--t-end", "0.4", "--csv", str(csv)], capsys)
+    code, out, err = run(["simulate", "ehs", "--preset", "bare", "--t-end", "0.4", "--csv", str(csv)], capsys)
     assert code == 0, err
     assert "1 mm of rod travel" in out and " V at t = 0" in out
     import numpy as np
@@ -353,11 +353,11 @@ def test_simulate_default_step_moves_the_rod_by_1_mm(capsys, tmp_path):
 
 def test_roots_table_is_the_reports(capsys):
     """roots prints the report's root table: same columns (ASCII), same rows and mode labels."""
-    code, out, err = run(["roots", "ehs"], capsys)
+    code, out, err = run(["roots", "ehs", "--preset", "bare"], capsys)
     assert code == 0, err
     from delaystab import models, spectrum
     from delaystab.report.tables import root_table
-    model = models.get("ehs")
+    model = models.get("ehs", preset="bare")
     sp = spectrum(model.linear_dde(), n_roots=12)
     cols, rows = root_table(sp, model.mode_labels(sp.roots), ascii=True)
     lines = out.splitlines()

@@ -71,7 +71,7 @@ def test_rational_loop_against_dense_evaluation(tau):
 
 
 def test_internal_delay_model_against_dense_evaluation():
-    loop = models.get("ehs-valve-delay").loop()
+    loop = models.get("ehs-valve-delay", preset="bare").loop()
     wb, Ms, wm = _dense_truth(loop, 1e-2, 1e3, n=100_001)
     assert abs(closed_loop_bandwidth(loop) - wb) <= 1e-9 * wb
     ms, w = peak_sensitivity(loop)

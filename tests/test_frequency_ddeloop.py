@@ -63,7 +63,7 @@ def test_internal_delay_cascade_matches_delayed_loop():
 # -- (2) the hydraulic models with the delay in the spool equation --------------------------------
 @pytest.fixture(scope="module", params=DDE_MODELS)
 def model(request):
-    return models.get(request.param)
+    return models.get(request.param, preset="bare")
 
 
 def test_model_loop_is_ddeloop_and_closes_exactly(model):

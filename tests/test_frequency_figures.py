@@ -16,7 +16,7 @@ from delaystab.plotting._result import PlotResult  # noqa: E402
 
 @pytest.fixture(scope="module")
 def ehs():
-    L = models.get("ehs").loop()
+    L = models.get("ehs", preset="bare").loop()
     return L, ds.margins(L)
 
 
@@ -50,7 +50,7 @@ def test_nyquist_zoom_shows_minus_one_and_the_gain_margin_crossing(ehs, tmp_path
 
 
 def test_internal_delay_loop_is_not_titled_with_a_zero_loop_delay(tmp_path, close_figures):
-    L = models.get("ehs-valve-delay").loop()
+    L = models.get("ehs-valve-delay", preset="bare").loop()
     m = ds.margins(L)
     for pr in (ds.nyquist(L).plot(margins=m), ds.bode(L, margins_=m).plot()):
         text = _svg_text(pr, tmp_path, "dde")

@@ -97,8 +97,22 @@ def test_every_paper_model_is_confirmed_by_simulation(reports):
             assert s["step"] is None and "sliding" in s["missing"]["step"]
             continue
         st = s["step"]
-        assert st["rise_time"] > 0 and st["settling_time"] > st["rise_time"], name
-        assert abs(st["steady_state_error"]) < 2e-5, name   # of 1 mm
+        assert st["rise_time"] > 0, name
+        if not s["stable"]:      # a growing oscillation (mhs, ehs-valve-delay on the aileron) never settles
+            assert s["n_unstable"] > 0 and st["settling_time"] is None, name
+            continue
+        if st["settling_time"] is None:   # lightly damped: 2 % settling takes ~4/|Re p| > the 2 s run
+            assert 4.0 / abs(s["position_root"][0]) > 2.0, name
+            continue
+        assert st["settling_time"] > st["rise_time"], name
+        # the settled rod sits where the nonlinear equilibrium for this reference puts it (the droop of
+        # null leakage, pressure feedback and the aerodynamic spring; zero for the primary models),
+        # found by the model's static root-finder, not by integration
+        from delaystab import models
+        m = models.get(name)
+        p = m.resolve()
+        droop = 1e-3 - m._x1_from_reference(p, 1e-3 * p["kT"]) if hasattr(m, "_x1_from_reference") else 0.0
+        assert abs(st["steady_state_error"] - droop) < 2e-6, (name, st["steady_state_error"], droop)
     assert code == 0
 
 

@@ -75,7 +75,7 @@ def test_plot_marks_the_bounds_reached(close_figures):
 def test_ehs_five_volt_step_holds_the_spool_at_its_stroke_and_says_so(close_figures):
     # a 5 V command asks for 3.1 mm of spool travel; the spool stops at x5max = 1.25 mm (the
     # models saturate it) and the run says when it got there and for how long
-    m = ds.models.get("ehs")
+    m = ds.models.get("ehs", preset="bare")
     res = simulate(m, 0.1, input=5.0, method="LSODA")
     x5max = m.parameters["x5max"]
     assert np.max(np.abs(res.state("x5"))) <= x5max * (1 + 1e-6)

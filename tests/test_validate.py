@@ -79,7 +79,7 @@ def test_loop_rate_matches_spectral_abscissa(name, points):
 
 # ---------------------------------------------------------------------------------------------
 def test_small_step_agrees_with_linearisation_to_order_of_step():
-    m = models.get("ehs-control-delay")
+    m = models.get("ehs-control-delay", preset="bare")
     kT = m.parameters["kT"]
     errs = []
     for step_m in (2e-3, 1e-3):  # piston steps of 2 and 1 mm (reference in volts)
@@ -93,7 +93,7 @@ def test_small_step_agrees_with_linearisation_to_order_of_step():
 
 
 def test_nonlinear_ehs_step_response_settles_with_pressures_in_range():
-    m = models.get("ehs-control-delay")
+    m = models.get("ehs-control-delay", preset="bare")
     p = m.parameters
     res = simulate(m, 0.6, input=0.01 * p["kT"], rtol=1e-7)  # 10 mm step, default parameters
     assert res.success

@@ -16,7 +16,7 @@ from delaystab.validate._spectrum import RESIDUAL_TOL, ROOT_TOL
 
 @pytest.mark.parametrize("name", ds.models.names())
 def test_every_paper_model_is_confirmed_twice_with_margin(name):
-    m = ds.models.get(name)
+    m = ds.models.get(name, preset="bare")
     # a second, different integration path (the small-signal part is the same code again)
     runs = [check_model(m), check_model(m, rtol=3e-10, small_signal=False)]
     for v in runs:
@@ -49,13 +49,13 @@ def test_dominant_root_found_in_the_response_is_the_lambert_w_root(name):
 
 
 def test_unstable_and_marginal_settings_are_confirmed_with_the_right_stability():
-    v = check_model(ds.models.get("ehs"), k=1000.0)          # two roots in the right half-plane
+    v = check_model(ds.models.get("ehs", preset="bare"), k=1000.0)          # two roots in the right half-plane
     assert v.verdict == "confirmed", v.reason
     assert v.spectrum_check.stable_predicted is False and v.spectrum_check.stable_simulated is False
     z = complex(v.spectrum_check.refined[0])
     assert z.real > 100 and abs(z.imag) > 150
     # k tau0 = 1.57 just below pi/2: the pair at -0.036 +- 157 i (slowly decaying)
-    v = check_model(ds.models.get("ehs-primary"), k=157.0, tau0=0.01)
+    v = check_model(ds.models.get("ehs-primary", preset="bare"), k=157.0, tau0=0.01)
     assert v.verdict == "confirmed", v.reason
     assert -0.04 < complex(v.spectrum_check.refined[0]).real < -0.03
 
@@ -151,7 +151,7 @@ def test_a_run_that_cannot_be_integrated_fails_with_its_reason():
 def test_moving_operating_point_is_compared_along_its_trajectory():
     # ehs-two-delays slides at v0: x1 = x1_0 + v0 t.  Against the constant x(0) the "difference"
     # was v0 t_end / step = 7.1; along the trajectory x1 agrees to O(step)
-    m = ds.models.get("ehs-two-delays")
+    m = ds.models.get("ehs-two-delays", preset="bare")
     kT, v0 = m.parameters["kT"], m.resolve()["v0"]
     step, t_end = 1e-3 * kT, 0.71
     c = compare_small_signal(m, step, t_end, rtol=1e-7, method="LSODA", n_samples=201)

@@ -67,7 +67,7 @@ def test_delayed_type0_loop_has_the_closed_form_steady_state_error():
 
 
 def test_ehs_step_of_one_millimetre(close_figures):
-    mdl = ds.models.get("ehs")
+    mdl = ds.models.get("ehs", preset="bare")
     kT = mdl.parameters["kT"]
     res = ds.simulate(mdl, 1.0, input=1e-3 * kT, method="LSODA", rtol=1e-8)
     m = step_metrics(res, "x1", reference=1e-3)

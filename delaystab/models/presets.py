@@ -177,15 +177,14 @@ AILERON = Preset(AILERON.name, AILERON.title, AILERON.description + "; seal fric
 
 PRESETS = {"bare": BARE, "aileron": AILERON, "seal": SEAL}
 
-#: the preset each built-in model uses when none is given.  Still 'bare' (the 0.1.0 numbers) while
-#: the other owners' tests pin their presets; the intended defaults are :data:`INTENDED_DEFAULT`.
-DEFAULT_PRESET = {"mhs": "bare", "ehs": "bare", "ehs-control-delay": "bare", "ehs-valve-delay": "bare",
-                  "ehs-two-delays": "bare", "mhs-primary": "bare", "ehs-primary": "bare"}
 #: the loaded surface for the servo family; the rod with seal friction for the friction model (on the
 #: loaded surface the loop's own resonance, not friction, decides stability)
 INTENDED_DEFAULT = {"mhs": "aileron", "ehs": "aileron", "ehs-control-delay": "aileron",
                     "ehs-valve-delay": "aileron", "ehs-two-delays": "seal", "mhs-primary": "aileron",
                     "ehs-primary": "aileron"}
+#: the preset each built-in model uses when none is given (issue 12: the loaded aileron actuator an
+#: engineer meets; ``preset="bare"`` gives the 0.1.0 rod numbers)
+DEFAULT_PRESET = dict(INTENDED_DEFAULT)
 
 
 def preset_table(name: str) -> dict:
