@@ -15,7 +15,7 @@ TOP = ["BodeResult", "Chart", "DDELoop", "DelayedLoop", "LinearDDE", "Margins", 
        "Spectrum", "bode", "count_in_disk", "count_roots", "margins", "models", "nyquist",
        "pade_margins", "rightmost", "root_bound", "simulate", "simulate_batch", "spectrum",
        "stability_chart", "stable", "tune", "TuneResult", "design", "critical_delay",
-       "CriticalDelay"]
+       "CriticalDelay", "sweep", "SweepResult"]
 
 SUBMODULES = {
     "systems": ["LinearDDE", "NonlinearDDE", "QuasiPolynomial", "det_expansion", "as_dde"],
@@ -48,6 +48,8 @@ SUBMODULES = {
     "design": ["tune", "TuneResult", "worst_abscissa", "WorstCase", "smith_predictor",
                "predictor_feedback", "safe_predictor", "naive_abscissa", "smith_mismatch_family",
                "compensate", "Compensation", "tune_switching", "feedback", "Plant"],
+    "sweep": ["sweep", "SweepResult", "binomial_interval", "worst_case", "WorstCase",
+              "critical_delay_sensitivity", "DelaySensitivity"],
     "report": ["Equation", "Figure", "KeyValues", "Paragraph", "RESOLUTIONS", "Report",
                "SECTION_TITLES", "Section", "Table", "build_report", "html_string", "pdf_bytes",
                "render_html", "render_pdf", "report_filename", "write_reports"],

@@ -18,7 +18,7 @@ import pytest
 import delaystab as ds
 
 SUBPACKAGES = ["systems", "spectrum", "certify", "exact", "collocation", "charts", "frequency",
-               "simulate", "validate", "models", "report", "design"]
+               "simulate", "validate", "models", "report", "design", "sweep"]
 
 
 def _public(mod):

@@ -140,7 +140,7 @@ def test_systems_beyond_the_expansion_go_to_spectrum(monkeypatch):
     # systems beyond the expansion's limits (_checks.MAX_EXPANSION_STATES) are not expanded: each
     # sample is a spectrum() call (at spectrum's cost, which for tens of states is its certified
     # count's); the routing is tested here on 3 states with the limit lowered to 2
-    import delaystab.sweep._evaluate as ev
+    from delaystab.sweep import _evaluate as ev   # ds.sweep is the function
     monkeypatch.setattr(ev, "batchable", lambda n, m: n <= 2)
     rng = np.random.default_rng(5)
     A = -3 * np.eye(3) + 0.5 * rng.normal(size=(3, 3))
