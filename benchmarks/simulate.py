@@ -164,7 +164,7 @@ def model_system(step=STEP, **ov):
     """The models package's EHS control-delay model, when it exists."""
     try:
         from delaystab import models
-        mdl = models.get("ehs-control-delay")
+        mdl = models.get("ehs-control-delay", preset="bare")  # the transcription and jitcdde use the bare-rod data of hydraulic_params.json
     except Exception:  # noqa: BLE001 - absent or incomplete models package
         return None
     try:
