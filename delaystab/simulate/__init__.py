@@ -17,6 +17,8 @@ as one stacked system.  The design (DESIGN.md §4, "Simulation"), one module per
 * ``_events``: **events** for switching surfaces (``NonlinearDDE.events``: the valve x5 = 0, the
   velocity x2 = 0 of a friction law): a crossing is located on the step's polynomial, the step is
   redone up to it and the solver restarts on the other side;
+* ``_stops``: **stops** -- a declared bound the right-hand side holds (the spool at +-x5max) is a
+  constraint: its contact is located like an event and the run restarts exactly on it;
 * ``_limits``: the declared physical bounds a run reached (end stops, cavitation);
 * ``_problem``, ``_inputs``: the system, its reference or forcing, as one right-hand side;
 * ``_batch``: the stacked sweep; ``_result``: ``SimulationResult`` and ``SimulationError``.

@@ -22,12 +22,14 @@ from ._limits import limit_sentence, limits_reached, violations
 from ._problem import Problem, problem_of
 from ._result import SimulationError, SimulationResult
 from ._steppers import IMPLICIT, METHOD_ORDER, METHODS, Stepper
+from ._stops import Stops
 
 __all__ = ["simulate", "Settings", "Run", "settings", "state_scale"]
 
 _STEP_ERRORS = (FloatingPointError, ValueError, ZeroDivisionError, OverflowError, np.linalg.LinAlgError)
 MAX_BREAKING_ORDER = 50
 DIVERGED = 1e100  # |x| / scale beyond which a failing run is said to have diverged
+_REDO_ROUNDS = 8  # redos of a step that met a stop early (the last one accepts and projects)
 
 
 def state_scale(x_scale, y0, n):
@@ -170,6 +172,7 @@ class Run:
         self.stepper = Stepper(opts.method, fun_left, jac, opts.rtol, opts.atol, opts.max_step,
                                solver_class=solver_class, options=solver_options)
         self.events = Events(list(events), y0, opts.atol, opts.rtol, opts.event_atol, opts.max_events)
+        self.stops = Stops(problem.bounds or {}, fun_left, self.past, opts.atol)
         self.schedule = Schedule(problem.delays, opts.t_end, opts.breaking_order,
                                  [0.0] + [float(s) for s in jumps])
         self.ts, self.ys = [0.0], [y0.copy()]
@@ -192,7 +195,8 @@ class Run:
         """Integrate to t_end (or a terminal event, or the failure that stops it)."""
         self._started = time.perf_counter()
         # the hot path in locals: the loop's own overhead is a few percent of a small model's run
-        step, segment, store, events = self._step, self.stepper.segment, self.past.append, self.events
+        step, segment, store, events, stops = self._step, self.stepper.segment, self.past.append, self.events, \
+            self.stops
         stored, max_steps, schedule = self.past.starts, self.opts.max_steps, self.schedule
         timed, ts, ys = self.opts.max_time is not None, self.ts, self.ys
         try:
@@ -202,8 +206,14 @@ class Run:
                     self._check_budget()
                 step(solver)
                 store(*segment(solver))
-                if events.active:
-                    hit = events.crossing(solver.t_old, solver.t, solver.y, self.past.last)
+                if events.active or stops.active:
+                    hit = events.crossing(solver.t_old, solver.t, solver.y, self.past.last) \
+                        if events.active else None
+                    stop = stops.crossing(solver.t_old, ys[-1], solver.t, solver.y, self.past.last) \
+                        if stops.active else None
+                    if stop is not None and (hit is None or stop[0] <= hit[0]):
+                        solver = self._hold(solver, *stop)
+                        continue
                     if hit is not None:
                         solver = self._switch(solver, *hit)
                         continue
@@ -326,16 +336,57 @@ class Run:
             return None
         return self.stepper.start(self.t, self.y, self._aim(), self.h_last)
 
-    def _redo_to(self, t_old, te):
-        """Integrate [t_old, te] again from the last accepted state (the step ends on the surface)."""
-        h = min(te - t_old, self.h_last or (te - t_old))
-        redo = self.stepper.start(t_old, self.ys[-1], te, h)
-        while redo.status == "running":
-            self._step(redo)
-            self.past.append(*self.stepper.segment(redo))
-            self.ts.append(redo.t)
-            self.ys.append(redo.y.copy())
-        self.t, self.y = te, redo.y.copy()
+    def _hold(self, solver, tc, k):
+        """A step went beyond the stop k (``_stops``): put the state on the stop where it got
+        there and restart the solver from there."""
+        i, _, b = self.stops.sides[k]
+        t_old, t_new = solver.t_old, solver.t
+        if tc - t_old <= 1e-13 * max(1.0, abs(tc)):
+            # the step started on the stop: its end beyond is the solver's error while held
+            self.past.hold(i, b)
+            self._accept(t_new, solver.y.copy(), t_new - t_old)
+        elif t_new - tc <= 1e-13 * max(1.0, abs(tc)):
+            # the step ended on the stop to within its tolerance
+            self.stops.n_contacts += 1
+            self._accept(t_new, solver.y.copy(), t_new - t_old)
+        else:
+            self.stops.n_contacts += 1
+            self.past.pop()
+            self._redo_to(t_old, tc, stop=k)
+            self.h_last = t_new - t_old
+        self.y[i] = self.ys[-1][i] = b
+        self.past.pin_end(i, b)
+        self.events.restarted(self.t, self.y)
+        if not self.schedule.advance(self.t):
+            return None
+        return self.stepper.start(self.t, self.y, self._aim(), self.h_last)
+
+    def _redo_to(self, t_old, te, stop=None):
+        """Integrate [t_old, te] again from the last accepted state (the step ends on the surface).
+
+        With ``stop`` (a side of ``self.stops``) a redo step that goes beyond that stop before te
+        (the redo's trajectory meets it a little earlier than the step's polynomial did) ends the
+        redo at its own contact instead; a few rounds of that shrink the overshoot to nothing.
+        """
+        for round_ in range(_REDO_ROUNDS):
+            h = min(te - t_old, self.h_last or (te - t_old))
+            redo = self.stepper.start(t_old, self.ys[-1], te, h)
+            check = stop is not None and round_ < _REDO_ROUNDS - 1
+            while redo.status == "running":
+                self._step(redo)
+                self.past.append(*self.stepper.segment(redo))
+                if check and self.stops.beyond(stop, redo.y):
+                    break
+                self.ts.append(redo.t)
+                self.ys.append(redo.y.copy())
+            else:
+                self.t, self.y = te, redo.y.copy()
+                return
+            t_old, te = redo.t_old, self.stops.locate(self.past.last, stop, redo.t_old, redo.t)
+            self.past.pop()
+            if te - t_old <= 1e-13 * max(1.0, abs(te)):
+                self.t, self.y = t_old, self.ys[-1].copy()
+                return
 
     # ---- the result ----------------------------------------------------------------------------
     def result(self) -> SimulationResult:
@@ -454,6 +505,10 @@ def simulate(system, t_end, history=None, input=None, t_eval=None, rtol=1e-6, at
     check_bounds : bool
         Report the declared physical bounds of the states (``NonlinearDDE.bounds``) that the run
         reached or left: ``result.limits``, ``result.notes``, ``result.bounds_violations``.
+        Whatever it says, a bound that the right-hand side holds (a stop: with the state on it,
+        its rate does not point beyond, e.g. the models' spool at +-x5max) is a constraint of
+        the run: the contact is located on the step, the step is redone up to it and the run
+        restarts with the state exactly on the stop, so the state never passes it.
 
     Returns
     -------

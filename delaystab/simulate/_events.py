@@ -123,12 +123,14 @@ class Events:
     def record(self, te, i, sg):
         self.records.append({"t": float(te), "index": int(i), "name": self.names[i], "direction": int(sg)})
 
-    def restarted(self, t, y, i, sg):
-        """The run restarts at (t, y) on the new side ``sg`` of surface i; the others re-read."""
+    def restarted(self, t, y, i=None, sg=None):
+        """The run restarts at (t, y) on the new side ``sg`` of surface i (None: no surface was
+        crossed, e.g. a restart on a stop); the others re-read."""
         for j, g in enumerate(self.funcs):
             self.g_prev[j] = float(g(t, y))
             if j != i and np.sign(self.g_prev[j]) != 0 and abs(self.g_prev[j]) > self.tol[j]:
                 self.side[j] = np.sign(self.g_prev[j])
-        self.side[i] = sg  # the switched side, even if g(te) rounds to the old one
+        if i is not None:
+            self.side[i] = sg  # the switched side, even if g(te) rounds to the old one
         if len(self.records) >= self.max_events:
             self.active = False

@@ -163,6 +163,23 @@ class Segments:
         self.ends.pop()
         self.segs.pop()
 
+    def pin_end(self, i, value):
+        """Move component i of the last segment linearly (0 at its start) so that it ends at
+        ``value``: the past stays continuous where a stop puts the state back on its bound."""
+        t_ref, inv_h, C = self.segs[-1]
+        s_lo, s_hi = (self.starts[-1] - t_ref) * inv_h, (self.ends[-1] - t_ref) * inv_h
+        if s_hi == s_lo:
+            return
+        d = (value - self.last(self.ends[-1])[i]) / (s_hi - s_lo)
+        C[0, i] -= d * s_lo
+        C[1, i] += d
+
+    def hold(self, i, value):
+        """Component i of the last segment is ``value`` all along it (a state held on a stop)."""
+        C = self.segs[-1][2]
+        C[0, i] = value
+        C[1:, i] = 0.0
+
     def __len__(self):
         return len(self.starts)
 
