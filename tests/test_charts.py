@@ -287,3 +287,16 @@ def test_dask_executor(primary_chart):
     fin = np.isfinite(b.abscissa)
     assert np.allclose(a.abscissa[fin], b.abscissa[fin], rtol=1e-9, atol=1e-12)
     assert a.settings["executor"] is not None
+
+
+@pytest.mark.parametrize("kw, exc, name", [
+    (dict(jobs=0), ValueError, "jobs"), (dict(jobs=1.5), TypeError, "jobs"), (dict(n_track="6"), TypeError, "n_track"),
+    (dict(N=1), ValueError, "N"), (dict(check_every=0), ValueError, "check_every"),
+    (dict(affine="yes"), TypeError, "affine"), (dict(quasipolynomial=None), TypeError, "quasipolynomial"),
+    (dict(boundaries="no"), TypeError, "boundaries"), (dict(units=["s"]), TypeError, "units"),
+    (dict(chunk_rows=0), ValueError, "chunk_rows"), (dict(max_curve_steps=-1), ValueError, "max_curve_steps"),
+    (dict(progress="bar"), TypeError, "progress"), (dict(fixed=[1]), TypeError, "fixed"),
+    (dict(executor=object()), TypeError, "executor")])
+def test_options_checked_by_name(kw, exc, name):
+    with pytest.raises(exc, match=name):
+        stability_chart(primary, x=("k", 0.1, 1.0, 4), y=("tau", 0.1, 1.0, 4), **kw)

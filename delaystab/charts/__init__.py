@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 
+from .. import _checks, collocation
 from .._linalg import balance_scaling, blas_single, matrix_root_bound, norm_table
 from ._boundaries import BOUNDARY_RTOL, EdgeBook, Evaluator, continue_from_seeds, new_stats
 from ._closed_form import closed_form_curves
@@ -116,6 +117,7 @@ def stability_chart(family, x, y, *, fixed=None, jobs=1, executor=None, progress
     True
     """
     t_start = time.perf_counter()
+    _check_options(boundaries, units, chunk_rows, max_curve_steps, progress)
     with blas_single():  # the work here is on small matrices; workers limit their own BLAS
         fam, spec, probes, settings, surrogate, qp_note = _setup(family, x, y, fixed, jobs, executor, n_track,
                                                                  N, check_every, affine, quasipolynomial)
@@ -144,6 +146,17 @@ def stability_chart(family, x, y, *, fixed=None, jobs=1, executor=None, progress
     return chart
 
 
+def _check_options(boundaries, units, chunk_rows, max_curve_steps, progress):
+    _checks.flag(boundaries, "boundaries")
+    if units is not None and not isinstance(units, dict):
+        raise TypeError(f"units must be a dict {{parameter: unit}}, got {type(units).__name__}")
+    if chunk_rows is not None:
+        _checks.integer(chunk_rows, "chunk_rows", lo=1)
+    _checks.integer(max_curve_steps, "max_curve_steps", lo=1, hi=10_000_000)
+    if not (progress is None or isinstance(progress, bool) or callable(progress)):
+        raise TypeError(f"progress must be None, True, False or a callable(done, total), got {progress!r}")
+
+
 def _setup(family, x, y, fixed, jobs, executor, n_track, N, check_every, affine, quasipolynomial):
     """Checked arguments, the family and its probes, and the grid spec (no cell computed yet)."""
     xname, xlo, xhi, nx = axis(x, "x")
@@ -151,12 +164,17 @@ def _setup(family, x, y, fixed, jobs, executor, n_track, N, check_every, affine,
     grid_size(nx, ny)
     if fixed is not None and not isinstance(fixed, dict):
         raise TypeError(f"fixed must be a dict of parameter values, got {type(fixed).__name__}")
-    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
-        raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
+    jobs = _checks.integer(jobs, "jobs", lo=1, hi=256)
     if executor is not None and not hasattr(executor, "submit"):
         raise TypeError("executor must be a concurrent.futures.Executor (with .submit)")
-    if int(n_track) < 1:
-        raise ValueError(f"n_track must be >= 1, got {n_track}")
+    n_track = _checks.integer(n_track, "n_track", lo=1, hi=64)
+    if N is not None:
+        N = _checks.integer(N, "N", lo=collocation.N_MIN, hi=collocation.N_MAX)
+    if check_every is not None:
+        check_every = _checks.integer(check_every, "check_every", lo=1)
+    if affine != "auto":
+        affine = _checks.flag(affine, "affine")
+    _checks.flag(quasipolynomial, "quasipolynomial")
     fam = _Family(family, xname, yname, fixed)
     fam.validate_names()
     xs, ys = np.linspace(xlo, xhi, nx), np.linspace(ylo, yhi, ny)
@@ -174,11 +192,7 @@ def _setup(family, x, y, fixed, jobs, executor, n_track, N, check_every, affine,
     qp_note = None
     if is_affine and quasipolynomial:
         spec.qp, qp_note = verify_qp_on_family(spec)
-    if check_every is None:
-        check_every = 24 if spec.qp else 12
-    if isinstance(check_every, bool) or not isinstance(check_every, (int, np.integer)) or check_every < 1:
-        raise ValueError(f"check_every must be a positive integer, got {check_every!r}")
-    spec.check_every = int(check_every)
+    spec.check_every = check_every if check_every is not None else (24 if spec.qp else 12)
     settings = dict(N=spec.N, n_track=M, check_every=spec.check_every, jobs=int(jobs),
                     executor=type(executor).__name__ if executor is not None else None,
                     affine_rows=bool(is_affine), quasipolynomial=bool(spec.qp),
