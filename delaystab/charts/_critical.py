@@ -11,9 +11,10 @@ unstable roots changes only where a root crosses the imaginary axis, det Delta(i
   tau_m = (arg(-G1(i omega)) + 2 pi m)/omega) with its direction sign Re dlambda/dtau, and
   ``exact.loop_unstable_count`` the count at ``lo``.  This covers the loop gain form of eqs. (10),
   (18) (1 + k G1 e^{-s tau0}) and the valve-state delay of (22).
-* **Continuation** otherwise: the rightmost roots on a grid of delays (collocation and Newton
-  polish), the first sign change of the spectral abscissa bracketed, and the crossing solved
-  exactly by Newton on det Delta(i omega; tau) / S = 0 in (tau, omega).
+* **Continuation** otherwise: the rightmost roots on a grid of 64 delays (collocation and Newton
+  polish), the first sign change of the spectral abscissa bracketed (bisection), and the crossing
+  solved exactly by Newton on det Delta(i omega; tau) / S = 0 in (tau, omega) (on det Delta(0) in
+  tau for a real root).  An unstable interval shorter than one sampling step can be missed.
 
 With ``certify=True`` the counts just below and just above the critical delay (and at ``lo``) are
 proven by ``certify.count_roots``: 0, 0 and > 0.
