@@ -270,7 +270,8 @@ def _trace_boundaries(fam, spec, grid, surrogate, max_curve_steps):
     curves = closed_form_curves(fam, ev, xr, yr, wmax, hab, book, stats, surrogate)
     closed = curves is not None
     curves = curves or []
-    continue_from_seeds(ev, book, curves, grid, hab, max_curve_steps, stats, closed_form=closed)
+    continue_from_seeds(ev, book, curves, grid, hab, max_curve_steps, stats, closed_form=closed,
+                        N=spec.N, M=spec.M)
     diag = dict(boundaries=len(curves), boundary_points=int(sum(len(c) for c in curves)),
                 boundary_max_residual=max((float(np.max(c.residuals)) for c in curves), default=0.0),
                 boundary_kinds=sorted({c.kind for c in curves}),

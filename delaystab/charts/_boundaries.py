@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 from .._linalg import hadamard_scale
+from ._edges import edge_crossings
 from ._family import Sys, _Family
 from ._result import Curve
 
@@ -450,9 +451,61 @@ def _seed_point(kind, line, pos, w, static, nx, ny, ws):
     return (np.array([v, pos]) if static else np.array([v, pos, w / ws])), ([1] if static else [1, 2])
 
 
-def continue_from_seeds(ev, book, curves, grid, hab, max_curve_steps, stats, closed_form=False):
+def _count_change(nun, kind, line, i0):
+    """Change of the unstable count across the edge (second cell minus first), or None when a
+    cell is not computed."""
+    c1, c2 = (nun[line, i0], nun[line, i0 + 1]) if kind == "h" else (nun[i0, line], nun[i0 + 1, line])
+    return None if c1 < 0 or c2 < 0 else int(c2 - c1)
+
+
+def _explained(book, kind, line, i0, change):
+    """The crossings recorded on the edge add up to the change of the count across it."""
+    return sum(r[2] for r in book.rec.get((kind, line, i0), ())) == change
+
+
+def _trace_new(ev, book, curves, zr, kind, line, static, hab, max_curve_steps, stats):
+    """Trace the curve through the crossing ``zr`` on a grid line unless the book has it already;
+    record its grid crossings.  True when a curve was added."""
+    nx, ny = book.nx, book.ny
+    if not static:
+        zr[2] = abs(zr[2])
+        if zr[2] <= 1e-9:
+            return False
+    other = 0 if kind == "h" else 1
+    if zr[other] < 0 or zr[other] > 1:
+        return False
+    nal = (nx if kind == "h" else ny) - 1
+    i2 = int(min(max(math.floor(zr[other] * nal), 0), nal - 1))
+    omega = 0.0 if static else zr[2] * ev.ws
+    if book.has(kind, line, i2, omega, 1e-6):
+        return False
+    tr = trace_curve(ev, zr, hab, max_curve_steps, stats)
+    if tr is None:
+        return False
+    pts, Js, rs, closed = tr
+    c = curve_from_scaled(ev, pts, "continuation", static, stats, closed=closed, Js=Js, res=rs)
+    if c is None:
+        return False
+    curves.append(c)
+    stats["curves_from_seeds"] += 1
+    record_crossings(ev, pts, book, len(curves) - 1, stats, static)
+    # the seed's own edge must now be recorded; if refinement missed it, record the seed
+    if not book.has(kind, line, i2, omega, 1e-6):
+        _, Jz = ev.RJ(zr)
+        book.add(kind, line, float(zr[other]), float(omega),
+                 int(np.sign(ds_from_J(ev, zr, Jz, other).real)) * (1 if static else 2), len(curves) - 1)
+    return True
+
+
+def continue_from_seeds(ev, book, curves, grid, hab, max_curve_steps, stats, closed_form=False, N=20, M=6):
     """Trace by continuation every crossing curve that a grid seed finds and no curve in
     ``curves`` already cuts; appends to ``curves`` and records the grid crossings in ``book``.
+
+    An edge across which the count changes is done once the crossings recorded on it add up to
+    the change.  Its seed Newton starts at the frequency of the root nearest the axis in one of
+    the two cells, which may be another root than the one that crosses (Newton then converges
+    outside the edge); an edge still not explained after it is solved by root continuation
+    along the edge (``_edges.edge_crossings``, collocation degree ``N``, ``M`` roots).
 
     With ``closed_form`` the closed form has enumerated every oscillatory crossing curve in
     (0, omega_bound]: an edge it already cuts (or one next to such an edge) and a weak seed (no
@@ -460,15 +513,28 @@ def continue_from_seeds(ev, book, curves, grid, hab, max_curve_steps, stats, clo
     explains is still traced, as a check of the closed form (``closed_form_missed``)."""
     ny, nx = grid["abscissa"].shape
     ws = ev.ws
-    seeds = grid_seeds(ny, nx, grid["near"], grid["n_unstable"], grid["det0"], grid["near_real"])
+    nun = grid["n_unstable"]
+    seeds = grid_seeds(ny, nx, grid["near"], nun, grid["det0"], grid["near_real"])
     stats["seeds"] = len(seeds)
+    solved: set = set()
+
+    def solve_edge(kind, line, i0, change):
+        """Root continuation along an edge whose recorded crossings do not add up to ``change``."""
+        solved.add((kind, line, i0))
+        for ze, st in edge_crossings(ev, kind, line, i0, nx, ny, N, M, change, stats, newton_fixed):
+            _trace_new(ev, book, curves, ze, kind, line, st, hab, max_curve_steps, stats)
+
     for kind, line, i0, pos, w, static, weak in seeds:
+        key = (kind, line, i0)
+        change = _count_change(nun, kind, line, i0)
+        if change is not None and not weak and _explained(book, kind, line, i0, change):
+            continue
         if static:
             if book.has(kind, line, i0, 0.0, 1e-12):
                 continue
-        elif book.has(kind, line, i0, w, 0.25):
+        elif not (change is not None and not weak) and book.has(kind, line, i0, w, 0.25):
             continue
-        elif closed_form and (weak or book.any_near(kind, line, i0)):
+        elif closed_form and (weak or (change is None and book.any_near(kind, line, i0))):
             stats["seeds_skipped_closed_form"] = stats.get("seeds_skipped_closed_form", 0) + 1
             continue
         z, free = _seed_point(kind, line, pos, w, static, nx, ny, ws)
@@ -476,33 +542,22 @@ def continue_from_seeds(ev, book, curves, grid, hab, max_curve_steps, stats, clo
         zr = newton_fixed(ev, z, free)
         if zr is None:
             stats["seeds_failed"] += 1
-            continue
-        if not static:
-            zr[2] = abs(zr[2])
-            if zr[2] <= 1e-9:
-                continue
-        other = 0 if kind == "h" else 1
-        if zr[other] < 0 or zr[other] > 1:
-            continue
-        nal = (nx if kind == "h" else ny) - 1
-        i2 = int(min(max(math.floor(zr[other] * nal), 0), nal - 1))
-        omega = 0.0 if static else zr[2] * ws
-        if book.has(kind, line, i2, omega, 1e-6):
-            continue
-        tr = trace_curve(ev, zr, hab, max_curve_steps, stats)
-        if tr is None:
-            continue
-        pts, Js, rs, closed = tr
-        c = curve_from_scaled(ev, pts, "continuation", static, stats, closed=closed, Js=Js, res=rs)
-        if c is None:
-            continue
-        curves.append(c)
-        stats["curves_from_seeds"] += 1
-        record_crossings(ev, pts, book, len(curves) - 1, stats, static)
-        # the seed's own edge must now be recorded; if refinement missed it, record the seed
-        if not book.has(kind, line, i2, omega, 1e-6):
-            _, Jz = ev.RJ(zr)
-            book.add(kind, line, float(zr[other]), float(omega),
-                     int(np.sign(ds_from_J(ev, zr, Jz, other).real)) * (1 if static else 2), len(curves) - 1)
+        else:
+            _trace_new(ev, book, curves, zr, kind, line, static, hab, max_curve_steps, stats)
+        # a count change still unexplained, or a crossing recorded on an edge without one (its
+        # partner crossing in the other direction is missing): continue the roots along the edge
+        if (change is not None and key not in solved and not _explained(book, kind, line, i0, change)
+                and (not weak or key in book.rec)):
+            solve_edge(kind, line, i0, change)
+    # every edge a traced curve cuts: its crossings must add up to the change of the count (a
+    # curve running next to another whose jump cancels its own cuts edges without a count change)
+    budget = 4 * len(curves) + 8
+    for key in list(book.rec):
+        if budget <= 0:
+            break
+        change = _count_change(nun, *key)
+        if change is not None and key not in solved and not _explained(book, *key, change):
+            budget -= 1
+            solve_edge(*key, change)
     if closed_form and stats["curves_from_seeds"]:
         stats["closed_form_missed"] = stats["curves_from_seeds"]

@@ -121,17 +121,29 @@ def _propagate(counts, la, lb, jp):
     return prop
 
 
-def _recheck(fam, grid, xs, ys, cells, N, M):
-    """Recompute disagreeing cells by collocation at a higher degree (in place in ``grid``)."""
+def _recheck(fam, grid, xs, ys, cells, want, N, M):
+    """Recompute disagreeing cells (in place in ``grid``): collocation at a higher degree, and
+    where that still disagrees with the region's count ``want[j, i]``, the cell's own certified
+    count (``certify.count_roots``; roots of high frequency times delay need a degree beyond the
+    grid's).  Returns (cells recomputed, cells whose count was certified)."""
     N2 = max(int(1.5 * N), N + 8)
+    n_cert = 0
     for j, i in cells:
         dde = fam(xs[i], ys[j])  # a cell that is not failed: the family worked here before
         A0, taus, As = arrays_of(dde, max(len(dde.delays), 1))
         roots = colloc_cells(A0[None], taus[None], As[None], [0], N2, M, extra=3 * M)[0]
         a, nu, rt, _, _ = derived(roots[None])
+        if nu[0] != want[j, i]:
+            try:
+                rc = count_roots(dde, 0.0)
+            except ValueError:  # a size limit of the certificate: the collocation count stays
+                rc = None
+            if rc is not None and rc.certified and rc.on_boundary == 0:
+                nu[0] = int(rc)
+                n_cert += 1
         grid["abscissa"][j, i], grid["n_unstable"][j, i], grid["rightmost"][j, i] = a[0], nu[0], rt[0]
         grid["collocated"][j, i] = True
-    return len(cells)
+    return len(cells), n_cert
 
 
 def build_regions(fam, book, grid, xs, ys, N, M):
@@ -163,7 +175,8 @@ def build_regions(fam, book, grid, xs, ys, N, M):
     for rg in regions:
         rg.count_from_crossings = prop.get(rg.label)
     rc = counts[labels]
-    rechecked = _recheck(fam, grid, xs, ys, np.argwhere((rc != grid["n_unstable"]) & ~failed & (rc >= 0)), N, M)
+    todo = np.argwhere((rc != grid["n_unstable"]) & ~failed & (rc >= 0))
+    rechecked, certified_cells = _recheck(fam, grid, xs, ys, todo, rc, N, M)
     dis = (rc != grid["n_unstable"]) & ~failed
     known = counts >= 0
     diag = dict(regions=nreg, region_counts=[int(c) for c in counts],
@@ -171,7 +184,8 @@ def build_regions(fam, book, grid, xs, ys, N, M):
                 region_crossing_inconsistencies=int(np.sum(between & known[la] & known[lb]
                                                            & (counts[lb] - counts[la] != jp))),
                 unseparated_crossings=int(np.sum(~between & (jp != 0))),
-                cells_rechecked=rechecked, count_agreement=float(1.0 - dis.sum() / max(1, (~failed).sum())),
+                cells_rechecked=rechecked, cells_certified=certified_cells,
+                count_agreement=float(1.0 - dis.sum() / max(1, (~failed).sum())),
                 disagreements=int(dis.sum()),
                 disagreement_cells=[(int(i), int(j)) for j, i in np.argwhere(dis)[:100]],
                 max_disagreement_distance=float(dist[dis].max()) if dis.any() else 0.0,

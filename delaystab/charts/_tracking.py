@@ -130,7 +130,8 @@ def residuals(A0T, tausT, AsT, cell, lam, bal=None):
     if bal is not None:
         T = T * (bal[None, :] / bal[:, None])[:, :, None]
     scale = np.prod(np.sqrt(np.sum(T ** 2, axis=1)), axis=0)
-    _, det = _lu_trace(D, Dp)
+    with np.errstate(all="ignore"):  # only det is used; the trace of D^-1 D' may overflow
+        _, det = _lu_trace(D, Dp)
     return np.abs(det) / np.where(scale > 0, scale, 1.0)
 
 
