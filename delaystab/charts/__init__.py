@@ -51,7 +51,9 @@ def stability_chart(family, x, y, *, fixed=None, jobs=1, executor=None, progress
         from ``delaystab.models`` (its ``linear_dde`` is called; parameter names are the model's).
     x, y : tuple (name, lo, hi, n)
         The two axes: ``n >= 2`` grid points from ``lo`` to ``hi`` (cell centres); at most
-        ``delaystab._checks.MAX_GRID_CELLS`` cells in all.
+        ``delaystab._checks.MAX_GRID_CELLS`` cells in all.  For a model, ``name`` is one of its
+        parameters or an alias of one (``model.aliases``, e.g. the controller gain ``"kA"``
+        that sets the loop gain k by eq. (10)); an alias and its target cannot both be given.
     fixed : dict, optional
         Values of other parameters of the family, passed through as given (numbers, or options
         such as ``{"form": "reduced"}`` or ``{"branch": "x5<0"}``).

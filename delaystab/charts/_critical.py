@@ -115,7 +115,8 @@ def critical_delay(family, name="tau0", *, lo=0.0, hi=None, fixed=None, certify=
         ``family(**{name: tau, **fixed}) -> LinearDDE``, or a model of ``delaystab.models`` (its
         ``linear_dde`` is called).
     name : str
-        The delay parameter (a model's own loop delay is ``"tau0"``).
+        The delay parameter (a model's own loop delay is ``"tau0"``; an alias of a model's
+        parameter works too, e.g. ``"tau"`` of the primary models, tau0 = tau + alpha tauSV of (8)).
     lo : float
         Lower end of the delay range (>= 0), where the search starts.
     hi : float, optional

@@ -40,11 +40,15 @@ class _Family:
         self.is_model = _checks.is_model(family)
         self.units = {}
         self.required = set()
+        self.aliases = {}  # a model's alias name -> the parameter it determines (e.g. kA -> k)
         if self.is_model:
-            self.names = set(family.parameters)
+            self.aliases = dict(getattr(family, "aliases", None) or {})
+            self.names = set(family.parameters) | set(self.aliases)
             # keyword options of linear_dde itself (branch=, form=)
             self.names |= _signature_names(family.linear_dde)[0]
-            self.units = dict(getattr(family.parameters, "units", None) or {})
+            alias_units = getattr(family, "alias_units", None)
+            self.units = dict(alias_units() if callable(alias_units) else {})
+            self.units.update(getattr(family.parameters, "units", None) or {})
         elif callable(family):
             names, self.required, var = _signature_names(family)
             self.names = None if var else names  # None: decided by probing
@@ -74,7 +78,12 @@ class _Family:
                 if nm not in self.names:
                     raise ValueError(f"{nm!r} is not a parameter of the family {self.label}; "
                                      f"parameters: {sorted(self.names)}")
-            missing = self.required - {*self.axes, *self.fixed}
+            given = {*self.axes, *self.fixed}
+            for nm in given:
+                if nm in self.aliases and self.aliases[nm] in given:
+                    raise ValueError(f"{nm!r} determines {self.aliases[nm]!r} in {self.label}: give one of "
+                                     f"them (as an axis or in fixed=), not both")
+            missing = self.required - given
             if missing:
                 raise ValueError(f"the family needs values for {sorted(missing)}: pass them in fixed=")
 
@@ -103,8 +112,17 @@ class _Family:
         if not self.is_model:
             return None
         p = self.family.parameters
-        v = tuple(p.get(nm) for nm in self.axes)
+        v = tuple(p.get(nm) if nm in p else self._alias_value(nm) for nm in self.axes)
         return tuple(float(t) for t in v) if all(isinstance(t, (int, float)) for t in v) else None
+
+    def _alias_value(self, nm):
+        """A model's own value of an alias parameter (from its derived quantities), or None."""
+        if nm not in self.aliases or not callable(getattr(self.family, "derived", None)):
+            return None
+        try:
+            return self.family.derived().get(nm)
+        except (ValueError, TypeError):  # the model's own values do not determine it
+            return None
 
     def units_for(self, units):
         u = dict(_KNOWN_UNITS)
