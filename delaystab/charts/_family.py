@@ -134,24 +134,37 @@ class _Family:
 def probe(fam: _Family, xr, yr):
     """The family's systems at the corners and the centre of the window, before any work.
 
+    A probe point where the family raises is skipped (its cells will be marked failed by the
+    grid fill); when it raises at all five, a 5 x 5 lattice of interior points is tried, and only
+    a family that works at none of them is refused.
+
     Raises
     ------
     ValueError
-        The family raised at a probe point (the message names the point) or changes its state
-        dimension over the window.
+        The family raised at every probe point (the message names the first point and error) or
+        changes its state dimension over the window.
     TypeError
         It returned something that is not a system.
     """
     (xlo, xhi), (ylo, yhi) = xr, yr
-    probes = []
-    for xv, yv in ((xlo, ylo), (xhi, ylo), (xlo, yhi), (xhi, yhi), (0.5 * (xlo + xhi), 0.5 * (ylo + yhi))):
-        kw = fam.kwargs(xv, yv)
-        try:
-            out = fam.raw(xv, yv)
-        except Exception as exc:  # noqa: BLE001 - any failure of user code: say where
-            raise ValueError(f"the family {fam.label} raised at the probe point {kw}: "
-                             f"{type(exc).__name__}: {exc}") from exc
-        probes.append(as_dde(out, f"the family's value at {kw}"))
+    first = ((xlo, ylo), (xhi, ylo), (xlo, yhi), (xhi, yhi), (0.5 * (xlo + xhi), 0.5 * (ylo + yhi)))
+    inner = [(xlo + a * (xhi - xlo), ylo + b * (yhi - ylo)) for a in (0.1, 0.3, 0.5, 0.7, 0.9)
+             for b in (0.1, 0.3, 0.5, 0.7, 0.9)]
+    probes, failures = [], []
+    for pts in (first, inner):
+        for xv, yv in pts:
+            kw = fam.kwargs(xv, yv)
+            try:
+                out = fam.raw(xv, yv)
+            except Exception as exc:  # noqa: BLE001 - any failure of user code: that point is skipped
+                failures.append(f"{kw}: {type(exc).__name__}: {exc}")
+                continue
+            probes.append(as_dde(out, f"the family's value at {kw}"))
+        if probes:
+            break
+    if not probes:
+        raise ValueError(f"the family {fam.label} raised at every probe point ({len(failures)} in the window); "
+                         f"first at {failures[0]}")
     n = probes[0].n
     if any(p.n != n for p in probes):
         raise ValueError(f"the family changes its state dimension over the window: {[p.n for p in probes]}")
