@@ -190,8 +190,12 @@ def real_matrix(A, name: str, n: int | None = None) -> np.ndarray:
     except ValueError as exc:  # ragged nested lists
         raise ValueError(f"{name} must be a square matrix with rows of one length") from exc
     if arr.dtype == object:
+        bad = [v for v in arr.ravel() if _is_bool(v) or not isinstance(v, numbers.Number)]
+        if bad:
+            raise TypeError(f"{name} must be a real numeric matrix; it has the entry {bad[0]!r}")
         try:
-            arr = arr.astype(float)
+            arr = arr.astype(complex if any(isinstance(v, complex) for v in arr.ravel())
+                             else float)
         except (TypeError, ValueError) as exc:
             raise TypeError(f"{name} must be a real numeric matrix (entries of {name} are "
                             "not all numbers)") from exc
@@ -210,7 +214,7 @@ def real_matrix(A, name: str, n: int | None = None) -> np.ndarray:
         raise ValueError(f"{name} must be at least 1x1")
     if arr.shape[0] > MAX_STATES:
         raise ValueError(f"{name} is {arr.shape[0]}x{arr.shape[0]}; at most {MAX_STATES} states "
-                         "are supported")
+                         "are supported (_checks.MAX_STATES)")
     if n is not None and arr.shape[0] != n:
         raise ValueError(f"{name} has shape {arr.shape}, but A0 is {n}x{n}: all matrices must "
                          "have one size")

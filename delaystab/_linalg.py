@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from contextlib import contextmanager
+from fractions import Fraction
 
 import numpy as np
 from scipy.linalg import matrix_balance
@@ -201,7 +202,58 @@ def expansion_cost(n: int, m: int, *, check: bool = True) -> float:
     return peak
 
 
-def det_expansion(A0, As, *, bound: bool = False):
+def _laplace(E, Eabs, n: int, m: int, shape):
+    """Laplace expansion by minors over column subsets of the matrix of linear forms E
+    (n, n, m + 2); with Eabs the same recursion on |entries| runs alongside (stacked on axis 0).
+    Works on float or (exact) Python-integer object arrays."""
+    exact = E.dtype == object
+    k0 = 1 if Eabs is None else 2
+    src = [tuple([slice(None)] + [slice(0, n) if k == d else slice(None) for k in range(m + 1)])
+           for d in range(m + 1)]
+    dst = [tuple([slice(None)] + [slice(1, n + 1) if k == d else slice(None) for k in range(m + 1)])
+           for d in range(m + 1)]
+    one = np.zeros((k0,) + shape, dtype=object if exact else float)
+    if exact:
+        one[...] = 0
+    one[(slice(None),) + (0,) * (m + 1)] = 1
+    dets = {0: one}
+    for r in range(n):
+        new: dict = {}
+        for S, P in dets.items():
+            for c in range(n):
+                if (S >> c) & 1:
+                    continue
+                e = E[r, c]
+                nz = [k for k in range(m + 2) if e[k] != 0]
+                if not nz:
+                    continue          # structural zero: contributes exactly nothing
+                # sign: number of columns of the minor to the right of c
+                sgn = -1 if bin(S >> (c + 1)).count("1") % 2 else 1
+                w = np.stack([sgn * e, Eabs[r, c]]) if Eabs is not None else (sgn * e)[None, :]
+                out = None
+                for k in nz:
+                    wk = w[:, k].reshape((k0,) + (1,) * (m + 1))
+                    if k == 0:
+                        t = wk * P
+                        out = t if out is None else out + t
+                    else:
+                        if out is None:
+                            out = np.zeros_like(P)
+                        out[dst[k - 1]] = out[dst[k - 1]] + wk * P[src[k - 1]]
+                T = S | (1 << c)
+                new[T] = new[T] + out if T in new else out
+        dets = new
+        if not dets:
+            break
+    full = dets.get((1 << n) - 1)
+    if full is None:
+        full = np.zeros((k0,) + shape, dtype=object if exact else float)
+        if exact:
+            full[...] = 0
+    return full
+
+
+def det_expansion(A0, As, *, bound: bool = False, exact: bool = False):
     r"""Coefficients of det(s I - A0 - sum_j As[j] z_j) as a polynomial in (s, z_1, .., z_m).
 
     Laplace expansion by minors over column subsets (2^n n products of sparse polynomials), so
@@ -212,6 +264,8 @@ def det_expansion(A0, As, *, bound: bool = False):
     ----------
     A0 : (n, n) array
     As : (m, n, n) array or sequence of (n, n) arrays
+    exact : bool
+        Exact integer coefficients instead (see below).
     bound : bool
         Also return a proven bound on the rounding error of every coefficient: the same recursion
         on |entries| gives, coefficientwise, the sum of |products| over permutations, and the error
@@ -224,6 +278,10 @@ def det_expansion(A0, As, *, bound: bool = False):
         C[d, i_1, .., i_m] is the coefficient of s^d z_1^i_1 ... z_m^i_m.
     rad : ndarray, same shape (only with ``bound=True``)
         |C_exact - C| <= rad coefficientwise.
+
+    With ``exact=True`` the recursion runs on Python integers (the float entries scaled by a
+    common power of two) and returns ``(Cint, shift)``: object array of ints with
+    C_exact = Cint / 2^shift, the exact coefficients of the exact determinant (small n only).
 
     Raises
     ------
@@ -244,44 +302,16 @@ def det_expansion(A0, As, *, bound: bool = False):
     for j in range(m):
         E[:, :, 2 + j] = -As[j]
     Eabs = np.abs(E)
-    src = [tuple([slice(None)] + [slice(0, n) if k == d else slice(None) for k in range(m + 1)])
-           for d in range(m + 1)]
-    dst = [tuple([slice(None)] + [slice(1, n + 1) if k == d else slice(None) for k in range(m + 1)])
-           for d in range(m + 1)]
-    one = np.zeros((2,) + shape)        # signed and absolute recursions stacked on axis 0
-    one[(slice(None),) + (0,) * (m + 1)] = 1.0
-    dets = {0: one}
-    for r in range(n):
-        new: dict = {}
-        for S, P in dets.items():
-            for c in range(n):
-                if (S >> c) & 1:
-                    continue
-                e = E[r, c]
-                nz = np.flatnonzero(e)
-                if nz.size == 0:
-                    continue          # structural zero: contributes exactly nothing
-                # sign: number of columns of the minor to the right of c
-                sgn = -1.0 if bin(S >> (c + 1)).count("1") % 2 else 1.0
-                w = np.stack([sgn * e, Eabs[r, c]])
-                out = None
-                for k in nz:
-                    wk = w[:, k].reshape((2,) + (1,) * (m + 1))
-                    if k == 0:
-                        t = wk * P
-                        out = t if out is None else out + t
-                    else:
-                        if out is None:
-                            out = np.zeros_like(P)
-                        out[dst[k - 1]] = out[dst[k - 1]] + wk * P[src[k - 1]]
-                T = S | (1 << c)
-                new[T] = new[T] + out if T in new else out
-        dets = new
-        if not dets:
-            break
-    full = dets.get((1 << n) - 1)
-    if full is None:
-        full = np.zeros((2,) + shape)
+    if exact:
+        # every float is an integer times a power of two: scale all linear forms by 2^sigma
+        # (det scales by 2^(n sigma)) and run the recursion on Python integers
+        sigma = max(int(Fraction(float(x)).denominator).bit_length() - 1 for x in E.ravel())
+        Ei = np.empty(E.shape, dtype=object)
+        for idx in np.ndindex(*E.shape):
+            Ei[idx] = int(Fraction(float(E[idx])) * (1 << sigma))
+        full = _laplace(Ei, None, n, m, shape)
+        return full[0], n * sigma
+    full = _laplace(E, Eabs, n, m, shape)
     C, Cabs = full[0], full[1]
     if not (np.all(np.isfinite(C)) and np.all(np.isfinite(Cabs))):
         raise ValueError("system matrices are too large to expand det(Delta) in double precision "

@@ -177,12 +177,13 @@ def generator_matrix(dde: LinearDDE, N: int) -> np.ndarray:
     check_size(n, N)
     tau = dde.tau_max
     D = differentiation_matrix(N)
-    M = np.kron((2.0 / tau) * D, np.eye(n))
-    top = np.zeros((n, n * (N + 1)))
-    top[:, :n] += dde.A0
-    for tj, A in dde.delays:
-        row = lagrange_row(N, 1.0 - 2.0 * tj / tau)
-        top += np.kron(row[None, :], A)
+    with np.errstate(over="ignore", invalid="ignore"):
+        M = np.kron((2.0 / tau) * D, np.eye(n))
+        top = np.zeros((n, n * (N + 1)))
+        top[:, :n] += dde.A0
+        for tj, A in dde.delays:
+            row = lagrange_row(N, 1.0 - 2.0 * tj / tau)
+            top += np.kron(row[None, :], A)
     M[:n, :] = top
     if not np.all(np.isfinite(M)):
         raise ValueError(f"the collocation matrix of degree N = {N} overflows: the delays "

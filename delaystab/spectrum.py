@@ -1,9 +1,17 @@
-"""Rightmost characteristic roots of linear retarded delay systems.
+"""Rightmost characteristic roots of linear retarded delay systems, with proofs.
 
-``spectrum`` chains three steps: Chebyshev collocation of the infinitesimal generator
-(:mod:`delaystab.collocation`) gives approximations, Newton on the characteristic matrix polishes each
-to machine precision, and the argument principle (:mod:`delaystab.certify`) checks that no root was
-missed to the right of the reported ones.  The collocation degree N grows until that check passes.
+``spectrum`` chains four steps: Chebyshev collocation of the infinitesimal generator
+(:mod:`delaystab.collocation`) gives approximations; Newton on the characteristic matrix polishes
+them; every approximation gets a small box whose certified root count proves a simple root (count
+1) or a cluster (count k: a disk, the number of roots in it, the roots separated where the data
+allow) (:func:`delaystab.certify.isolate_roots`); and the certified count right of the listing's
+abscissa gamma (:func:`delaystab.certify.count_roots`) proves that no root was missed.  The
+collocation degree N grows while that count finds more roots than the boxes hold.
+
+Stability (``n_unstable``, ``stable``, ``marginal``) always comes from a certified count at
+Re s = 0: from the listing when it is certified down to a gamma < 0, else from
+``count_roots(system, 0)`` directly.  A proven box or cluster that straddles the imaginary axis is
+*undecided* (``n_undecided``): the system is then marginal, never stable.
 """
 from __future__ import annotations
 
@@ -14,48 +22,53 @@ import time
 import numpy as np
 
 from . import _checks, collocation
-from .certify import count_in_disk, count_roots
+from .certify import count_roots, isolate_roots
+from .certify._isolate import isolate_and_count
 from ._json import jsonable
 from ._linalg import balance, blas_single, residual_scale
-from .systems import LinearDDE, as_dde
+from .systems import LinearDDE, QuasiPolynomial, as_dde
 
 __all__ = ["spectrum", "Spectrum", "polish", "rightmost", "stable", "balance"]
 
 _EPS = np.finfo(float).eps
 _MAX_ROOTS = 100_000      # n_roots beyond this cannot be resolved by any allowed collocation
 
+
 @dataclass
 class Spectrum:
-    """Rightmost characteristic roots with their diagnostics (the result of :func:`spectrum`).
+    """Rightmost characteristic roots with their proofs (the result of :func:`spectrum`).
 
     Parameters
     ----------
     roots : complex ndarray
-        Newton-polished roots, rightmost first (descending real part; of a conjugate pair the one
-        with positive imaginary part first), each repeated by its multiplicity.  Conjugate pairs
-        are exact pairs, real roots exactly real.
+        The roots, rightmost first (descending real part; of a conjugate pair the one with
+        positive imaginary part first), each repeated by its multiplicity; the members of an
+        unresolved cluster appear as its centre repeated by its count.  Conjugate pairs are
+        exact pairs, real roots exactly real.
     residuals : ndarray
         Relative backward error of each root: sigma_min(Delta(lambda)) / (|lambda| + ||A0|| +
         sum ||Aj|| e^{-Re(lambda) tau_j}) in balanced coordinates
         (:func:`delaystab._linalg.residual_scale`).
     error_estimates : ndarray
-        Estimated absolute error of each root (size of the last Newton correction, at least the
-        rounding level).
+        Estimated absolute error of each root: the last Newton correction (at least the
+        rounding level), the radius for a cluster member.
     N : int
         Collocation degree used (0 for an ODE).
     certified : bool
-        True when an independent certified argument-principle count to the right of ``gamma``
-        equals the number of listed roots there.
+        Every listed root lies in a proven box (simple root or cluster) and the certified count
+        right of ``gamma`` equals the number listed there: the listing is complete.
     gamma : float
         Real part left of which the listing is not claimed complete.
     n_unstable : int
-        Roots with Re s > 0, with multiplicity.
+        Roots with Re s > 0, with multiplicity (proven when ``stability_certified``); roots in
+        boxes that straddle the axis are not included (see ``n_undecided``).
     on_boundary : complex ndarray
-        Roots within rounding of the imaginary axis (neither stable nor unstable).
+        Roots (or cluster centres) whose proven box straddles the imaginary axis, or which lie
+        within rounding of it (uncertified).
     count : RootCount, optional
         The certified count right of ``gamma``.
     multiplicities : int ndarray, optional
-        Multiplicity of each distinct root.
+        Count of each distinct entry of ``roots`` (a cluster's count for its centre).
     converged : bool ndarray, optional
         Newton converged for each root.
     history : list of dict
@@ -65,7 +78,21 @@ class Spectrum:
     system : LinearDDE, optional
         The analysed system.
     message : str
-        Why the result is not certified, notes on ill-conditioned roots.
+        Why the result is not certified, notes on clusters and budgets.
+    error_bounds : ndarray, optional
+        Proven bound of |root - exact root| for each listed root (the radius of its proven box),
+        NaN where none is proven.
+    clusters : list of Inclusion
+        Proven clusters: boxes with more than one root that could not be separated (a multiple
+        root or roots closer than the data resolve) -- centre, radius, count, certified.
+    n_undecided : int
+        Roots in proven boxes that straddle the imaginary axis (with multiplicity): whether
+        they are stable cannot be decided; the system is then marginal, not stable.
+    stability_certified : bool
+        ``n_unstable`` and ``n_undecided`` come from a certified count at Re s = 0.
+    count_at_zero : RootCount, optional
+        The certified count at Re s = 0 when it was made separately (listing not certified to
+        the axis).
 
     Examples
     --------
@@ -90,6 +117,11 @@ class Spectrum:
     elapsed: float = 0.0
     system: object = None
     message: str = ""
+    error_bounds: np.ndarray | None = None
+    clusters: list = field(default_factory=list)
+    n_undecided: int = 0
+    stability_certified: bool = False
+    count_at_zero: object = None
 
     @property
     def abscissa(self) -> float:
@@ -98,13 +130,19 @@ class Spectrum:
 
     @property
     def stable(self) -> bool:
-        """No root with Re s >= 0 (none unstable, none within rounding of the axis)."""
-        return self.n_unstable == 0 and self.on_boundary.size == 0 and self.abscissa < 0
+        """Proven: no root with Re s >= 0 (none unstable, none undecided or on the axis).
+
+        False whenever stability could not be certified (``stability_certified`` False; the
+        message says why): "certified" means proven.
+        """
+        return (self.stability_certified and self.n_unstable == 0 and self.n_undecided == 0
+                and self.on_boundary.size == 0)
 
     @property
     def marginal(self) -> bool:
-        """No root with Re s > 0 but some within rounding of the imaginary axis."""
-        return self.n_unstable == 0 and self.on_boundary.size > 0
+        """Proven: no root in Re s > 0, but some on (or undecidably close to) the imaginary axis."""
+        return (self.stability_certified and self.n_unstable == 0
+                and (self.n_undecided > 0 or self.on_boundary.size > 0))
 
     def __len__(self):
         return len(self.roots)
@@ -120,12 +158,15 @@ class Spectrum:
         """Plain JSON-able data (:func:`delaystab._json.jsonable`: NaN -> None, inf -> "inf")."""
         return jsonable({
             "roots": self.roots, "residuals": self.residuals,
-            "error_estimates": self.error_estimates, "abscissa": self.abscissa,
-            "n_unstable": int(self.n_unstable), "stable": bool(self.stable),
+            "error_estimates": self.error_estimates, "error_bounds": self.error_bounds,
+            "abscissa": self.abscissa, "n_unstable": int(self.n_unstable),
+            "n_undecided": int(self.n_undecided), "stable": bool(self.stable),
             "marginal": bool(self.marginal), "on_boundary": self.on_boundary,
-            "certified": bool(self.certified), "gamma": self.gamma, "N": int(self.N),
-            "count": self.count, "elapsed_s": self.elapsed, "history": self.history,
-            "message": self.message})
+            "certified": bool(self.certified),
+            "stability_certified": bool(self.stability_certified), "gamma": self.gamma,
+            "N": int(self.N), "clusters": self.clusters, "count": self.count,
+            "count_at_zero": self.count_at_zero, "elapsed_s": self.elapsed,
+            "history": self.history, "message": self.message})
 
     def plot(self, ax=None, **kw):
         """The roots in the complex plane (:func:`delaystab.plotting.spectrum.plot_spectrum`).
@@ -150,8 +191,12 @@ def _residuals(dde: LinearDDE, lam: np.ndarray) -> np.ndarray:
     """sigma_min(Delta(lambda)) / residual_scale: the relative backward error of each root."""
     if lam.size == 0:
         return np.zeros(0)
-    smin = np.linalg.svd(dde.characteristic_matrix(lam), compute_uv=False)[..., -1]
-    return smin / residual_scale(dde, lam)
+    with np.errstate(all="ignore"):
+        M = dde.characteristic_matrix(lam)
+        ok = np.all(np.isfinite(M), axis=(-2, -1))
+        M = np.where(ok[..., None, None], M, 0.0)
+        smin = np.linalg.svd(M, compute_uv=False)[..., -1]
+        return np.where(ok, smin / residual_scale(dde, lam), np.inf)
 
 
 def polish(system, roots, *, maxiter: int = 30, tol: float = 4 * _EPS):
@@ -190,7 +235,7 @@ def polish(system, roots, *, maxiter: int = 30, tol: float = 4 * _EPS):
     lam = np.array(roots, dtype=complex).ravel()
     real_start = lam.imag == 0
     steps = np.full(lam.shape, np.inf)
-    active = np.ones(lam.shape, dtype=bool)
+    active = np.isfinite(lam)
     converged = np.zeros(lam.shape, dtype=bool)
     stall = np.zeros(lam.shape, dtype=int)
     for it in range(maxiter):
@@ -198,11 +243,17 @@ def polish(system, roots, *, maxiter: int = 30, tol: float = 4 * _EPS):
         if idx.size == 0:
             break
         z = lam[idx]
-        M = dde.characteristic_matrix(z)
-        Md = dde.characteristic_matrix_derivative(z)
+        with np.errstate(all="ignore"):
+            M = dde.characteristic_matrix(z)
+            Md = dde.characteristic_matrix_derivative(z)
+            fin = np.all(np.isfinite(M), axis=(-2, -1)) & np.all(np.isfinite(Md), axis=(-2, -1))
+        if not np.all(fin):            # LAPACK must never see inf/NaN (it prints on stdout)
+            active[idx[~fin]] = False
+            idx, z, M, Md = idx[fin], z[fin], M[fin], Md[fin]
+            if idx.size == 0:
+                break
         try:
-            X = np.linalg.solve(M, Md)
-            tr = np.trace(X, axis1=-2, axis2=-1)
+            tr = np.trace(np.linalg.solve(M, Md), axis1=-2, axis2=-1)
         except np.linalg.LinAlgError:
             tr = np.empty(z.shape, dtype=complex)
             for k in range(z.size):
@@ -241,40 +292,9 @@ def polish(system, roots, *, maxiter: int = 30, tol: float = 4 * _EPS):
     return lam, steps, converged
 
 
-def _pairs(lam: np.ndarray, steps: np.ndarray, conv: np.ndarray):
-    """Make conjugate pairs exact: keep upper-half roots, mirror them, real roots stay real."""
-    out, err, cv = [], [], []
-    for z, e, c in zip(lam, steps, conv):
-        if not np.isfinite(z):
-            continue
-        if abs(z.imag) <= 8 * _EPS * max(abs(z), 1e-300) + 1e-300 * 0:
-            out.append(complex(z.real, 0.0)); err.append(e); cv.append(c)
-        elif z.imag > 0:
-            out += [z, np.conj(z)]; err += [e, e]; cv += [c, c]
-        else:
-            out += [np.conj(z), z]; err += [e, e]; cv += [c, c]
-    return np.array(out, dtype=complex), np.array(err), np.array(cv, dtype=bool)
-
-
-def _dedupe(lam, err, conv, rtol=1e-9):
-    """Merge Newton limits that coincide (several approximations may converge to one root)."""
-    keep = []
-    mult = []
-    for i, z in enumerate(lam):
-        for j, k in enumerate(keep):
-            w = lam[k]
-            if abs(z - w) <= rtol * max(1.0, abs(w)) + 10 * max(err[k], err[i]) * 0:
-                # several starts converging to one root say nothing about its multiplicity
-                if not conv[k] and conv[i]:
-                    keep[j] = i
-                break
-        else:
-            keep.append(i)
-            mult.append(1)
-    keep = np.array(keep, dtype=int)
-    return lam[keep], err[keep], conv[keep], np.array(mult)
-
-
+# ---------------------------------------------------------------------------------------------
+# candidates: collocation eigenvalues + stiff seeds -> Newton -> upper half-plane approximations
+# ---------------------------------------------------------------------------------------------
 def _initial_N(dde: LinearDDE, K: int) -> int:
     """Degree guess from the number K of wanted roots.
 
@@ -286,115 +306,12 @@ def _initial_N(dde: LinearDDE, K: int) -> int:
     return int(min(max(6 + 1.2 * K, 10), 60))
 
 
-def _gamma_between(reals: np.ndarray, K: int) -> float:
-    """A real part strictly between the K-th rightmost root and the next distinct real part."""
-    r = np.sort(reals)[::-1]
-    if K >= len(r):
-        last = r[-1]
-        return last - max(0.5, 0.5 * abs(last))
-    a = r[K - 1]
-    below = r[K:][r[K:] < a - 1e-9 * max(1.0, abs(a))]
-    if below.size == 0:
-        return a - max(0.5, 0.5 * abs(a))
-    return 0.5 * (a + below[0])
-
-
-def _check_args(n_roots, re_min, tol, N, certify, max_N):
-    """The checked arguments of :func:`spectrum` (names and ranges in the messages)."""
-    if n_roots is not None:
-        n_roots = _checks.integer(n_roots, "n_roots", lo=1, hi=_MAX_ROOTS)
-    if re_min is not None:
-        re_min = _checks.real(re_min, "re_min")
-    if n_roots is not None and re_min is not None:
-        raise ValueError("give n_roots or re_min, not both")
-    tol = _checks.real(tol, "tol", lo=1e-16, hi=1e-2, hi_open=True)
-    if N is not None:
-        N = collocation._check_N(N)
-    certify = _checks.flag(certify, "certify")
-    max_N = collocation._check_N(max_N, "max_N")
-    return n_roots, re_min, tol, N, certify, max_N
-
-
-def spectrum(system, n_roots=None, re_min=None, tol: float = 1e-12, N=None, *, certify: bool = True,
-             max_N: int = 400) -> Spectrum:
-    """Rightmost characteristic roots of a linear retarded delay system.
-
-    Parameters
-    ----------
-    system : LinearDDE, QuasiPolynomial or model
-        Coerced by :func:`delaystab.systems.as_dde` (a model at its default parameters).
-    n_roots : int, optional
-        Return the ``n_roots`` rightmost roots (each root of a conjugate pair counted).
-    re_min : float, optional
-        Return all roots with Re s > re_min.
-    tol : float
-        Relative accuracy asked of every returned root (Newton is run to the rounding level; a root
-        whose estimated error exceeds ``tol`` relative is reported in ``message``).
-    N : int, optional
-        Fixed collocation degree (default: chosen automatically and grown until certified).
-    certify : bool
-        Run the certified argument-principle count (default True).
-    max_N : int
-        Largest degree the automatic choice may reach (also limited by n (N + 1) <=
-        ``_checks.MAX_COLLOCATION_SIZE``).
-
-    Returns
-    -------
-    Spectrum
-
-    Raises
-    ------
-    TypeError
-        An argument of the wrong type (``certify`` must be a bool, ``n_roots``/``N``/``max_N``
-        integers, ``re_min``/``tol`` real numbers).
-    ValueError
-        An argument out of range (named in the message), both ``n_roots`` and ``re_min``, or
-        a system too large for the collocation size limit.
-
-    Examples
-    --------
-    >>> import delaystab as ds
-    >>> sp = ds.spectrum(ds.LinearDDE([[0.0]], [(1.0, [[-2.0]])]))   # k tau = 2 > pi/2
-    >>> sp.n_unstable, sp.certified
-    (2, True)
-
-    Notes
-    -----
-    With neither ``n_roots`` nor ``re_min`` the result holds the rightmost six roots and every root
-    with Re s >= 0 (all unstable roots are always listed).
-    """
-    t0 = time.perf_counter()
-    n_roots, re_min, tol, N, certify, max_N = _check_args(n_roots, re_min, tol, N, certify, max_N)
-    dde0 = as_dde(system)
-    dde, _ = balance(dde0)
-    with blas_single():
-        if not dde.delays:
-            return _ode_spectrum(dde0, dde, n_roots, re_min, t0, certify)
-        K = n_roots if n_roots is not None else 6
-        Ns = [int(N)] if N is not None else _degree_sequence(_initial_N(dde, K), max_N)
-        hist = []
-        best = None
-        seeds = _ode_seeds(dde)
-        for Nk in Ns:
-            ev = collocation.eigenvalues(dde, Nk)
-            ev = ev[np.isfinite(ev)]
-            res = _from_eigenvalues(dde, ev, Nk, n_roots, re_min, tol, certify, seeds)
-            hist.append({"N": Nk, "found": int(len(res[0])), "certified": bool(res[4])})
-            best = res
-            if res[4] or not certify:
-                break
-        lam, err, conv, mult, cert, gamma, count, msg = best
-    return _finish(dde0, dde, lam, err, conv, mult, Ns[len(hist) - 1], cert, gamma, count, hist,
-                   t0, msg, re_min, certify and count is not None)
-
-
 def _degree_sequence(N0: int, max_N: int):
-    Ns, N = [], N0
-    while N <= max_N:
+    Ns, N = [], min(N0, max_N)
+    while N < max_N:
         Ns.append(N)
         N = int(math.ceil(N * 1.6))
-    if not Ns or Ns[-1] != max_N and Ns[-1] < max_N:
-        Ns.append(max_N)
+    Ns.append(max_N)
     return Ns
 
 
@@ -436,145 +353,412 @@ def _ode_seeds(dde):
     return z[np.isfinite(z)]
 
 
-def _from_eigenvalues(dde, ev, N, n_roots, re_min, tol, certify, seeds=None):
-    cand = _select_candidates(ev, n_roots, re_min, N, dde.tau_max)
+def _approximations(dde, ev, N, n_roots, re_min, seeds):
+    """Polished approximations in the closed upper half-plane, with their Newton corrections.
+
+    Newton limits whose backward error is at the rounding level are kept; so are starts that
+    stalled near a root (a multiple root or a cluster makes Newton slow): the proven boxes
+    decide what they hold.
+    """
+    cand = _select_candidates(ev, n_roots, re_min, N, dde.tau_max) if N else ev
     if seeds is not None and seeds.size:
-        # inside the resolved zone collocation already has the mode; seeds serve the stiff ones
         far = np.abs(seeds) * dde.tau_max > 0.3 * N
         cand = np.concatenate([cand, seeds[far]])
-    # polish upper half only; exact mirror afterwards
     upper = cand[cand.imag >= -1e-12 * np.maximum(1, np.abs(cand))]
     near_real = np.abs(upper.imag) <= 1e-8 * np.maximum(1.0, np.abs(upper))
     start = np.where(near_real, upper.real + 0j, upper)
     lam, steps, conv = polish(dde, start)
-    # a near-real start that converged off the axis keeps its complex value; retry complex
-    lam, steps, conv = _retry_complex(dde, start, lam, steps, conv, near_real)
-    lam, steps, conv = _pairs(lam, steps, conv)
-    # a Newton limit is a root only if its backward error is at the rounding level
-    if lam.size:
-        conv = conv & (_residuals(dde, lam) <= 1e-10)
-    lam, steps, conv, mult = _dedupe(lam, steps, conv)
+    redo = near_real & ~conv          # a near-real start that does not converge: try complex
+    if np.any(redo):
+        l2, s2, c2 = polish(dde, start[redo] + 1e-6j * np.maximum(1.0, np.abs(start[redo])))
+        lam[redo], steps[redo], conv[redo] = l2, s2, c2
+    ok = np.isfinite(lam)
+    lam, steps, conv = lam[ok], steps[ok], conv[ok]
+    lam = np.where(lam.imag < 0, lam.conj(), lam)
+    lam = np.where(np.abs(lam.imag) <= 8 * _EPS * np.abs(lam), lam.real + 0j, lam)
+    res = _residuals(dde, lam)
+    # converged limits, and starts that stalled close to a root (Newton is slow near a multiple
+    # root or a cluster): the proven boxes decide what those hold
+    keep = (conv & (res <= 1e-10)) | ((res <= 1e-6) & (steps <= 1e-4 * (1 + np.abs(lam))))
+    lam, steps, conv = lam[keep], steps[keep], conv[keep]
+    steps = np.where(conv, steps, np.maximum(steps, 1e-8 * (1 + np.abs(lam))))
+    # coincident Newton limits are one approximation (the boxes count multiplicities)
     order = np.lexsort((-lam.imag, -lam.real))
-    lam, steps, conv, mult = lam[order], steps[order], conv[order], mult[order]
-    lam, steps, conv, mult = lam[conv], steps[conv], conv[conv], mult[conv]
+    lam, steps, conv = lam[order], steps[order], conv[order]
+    idx = _first_of_clusters(lam, 1e-13)
+    return lam[idx], steps[idx], conv[idx]
+
+
+# ---------------------------------------------------------------------------------------------
+# the proof of a listing
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class _Listing:
+    lam: np.ndarray               # listed roots (with multiplicity, conjugates included)
+    err: np.ndarray               # error estimates
+    bound: np.ndarray             # proven error bounds (NaN: none)
+    conv: np.ndarray
+    gamma: float
+    certified: bool
+    count: object = None
+    inclusions: list = field(default_factory=list)
+    missing: int = 0
+    message: str = ""
+
+
+def _weight(inc) -> int:
+    """Roots an inclusion stands for in the whole plane (an upper box also holds its mirror)."""
+    return inc.count if inc.symmetric else 2 * inc.count
+
+
+def _expand(inclusions, steps_of):
+    """The listed roots of inclusions (conjugates mirrored, clusters repeated by their count)."""
+    lam, err, bnd = [], [], []
+    for inc in inclusions:
+        c = inc.center
+        e = steps_of(c) if inc.count == 1 or (inc.symmetric and inc.count == 2 and c.imag) \
+            else inc.radius
+        b = inc.radius if inc.certified else math.nan
+        if inc.symmetric and c.imag == 0:
+            reps, pair = inc.count, [c]
+        elif inc.symmetric:
+            reps, pair = max(inc.count // 2, 1), [c, c.conjugate()]
+        else:
+            reps, pair = inc.count, [c, c.conjugate()]
+        lam += pair * reps
+        err += [e] * (len(pair) * reps)
+        bnd += [b] * (len(pair) * reps)
+    return np.array(lam, complex), np.array(err, float), np.array(bnd, float)
+
+
+def _choose_gamma(incs, n_roots):
+    """A real part between the K-th rightmost proven box and the next box (K: n_roots or the
+    default: every root right of 0 and at least 6), clear of every box."""
+    # boxes too wide to place anything (a root proven only in a large region) do not count
+    incs = [i for i in incs if i.box[1] - i.box[0] <= 0.1 * (1.0 + abs(i.center))]
+    K = n_roots if n_roots is not None else max(6, sum(_weight(i) for i in incs
+                                                       if i.box[1] > -1e-9))
+    order = sorted(incs, key=lambda i: -i.box[1])
+    total = 0
+    for k, inc in enumerate(order):
+        total += _weight(inc)
+        if total >= K:
+            left = min(i.box[0] for i in order[:k + 1])
+            rest = [i.box[1] for i in order[k + 1:] if i.box[1] < left]
+            if not rest:
+                return left - max(0.5, 0.5 * abs(left)), K
+            right = max(rest)
+            if any(i.box[0] < left and i.box[1] > right for i in order[k + 1:]):
+                continue
+            # close to the K-th root rather than mid-gap: the root bound, and with it the
+            # contour, grows like e^{-gamma tau}, and far-left chains of roots are avoided
+            return left - min(0.5 * (left - right), 0.1 * (1.0 + abs(left))), K
+    left = min((i.box[0] for i in order), default=0.0)
+    return left - max(0.5, 0.5 * abs(left)), K
+
+
+def _certify(target, lam, steps, n_roots, re_min, max_evaluations):
+    """Prove the listing: boxes around the approximations and the count right of gamma (one
+    floating walk for both), gamma chosen clear of the boxes."""
+    steps_of = _steps_lookup(lam, steps)
     if re_min is not None:
         gamma = float(re_min)
     else:
-        K = n_roots if n_roots is not None else max(6, int(np.count_nonzero(lam.real > -1e-9)))
-        if len(lam) == 0:
-            return lam, steps, conv, mult, False, np.nan, None, "no root converged"
-        gamma = _gamma_between(lam.real, min(K, len(lam)))
+        gamma, _ = _choose_gamma(_provisional(lam, steps), n_roots)
         if n_roots is None and gamma > 0:
-            gamma = min(gamma, -1e-3)
-    cert, count, msg = False, None, ""
-    if certify:
-        cert, count, msg, lam, steps, conv, mult = _certify(dde, lam, steps, conv, mult, gamma)
-    # the listing is what lies right of gamma (what the count certifies), trimmed to n_roots
-    keep = lam.real > gamma
-    lam, steps, conv, mult = lam[keep], steps[keep], conv[keep], mult[keep]
-    if n_roots is not None:
-        cum = np.cumsum(mult)
-        k = int(np.searchsorted(cum, n_roots) + 1)
-        lam, steps, conv, mult = lam[:k], steps[:k], conv[:k], mult[:k].copy()
-        if mult.size and cum[min(k, len(cum)) - 1] > n_roots:
-            mult[-1] -= cum[k - 1] - n_roots
-    return lam, steps, conv, mult, cert, gamma, count, msg
-
-
-def _retry_complex(dde, start, lam, steps, conv, near_real):
-    redo = near_real & ~conv
-    if np.any(redo):
-        z = start[redo] + 1e-6j * np.maximum(1.0, np.abs(start[redo]))
-        l2, s2, c2 = polish(dde, z)
-        lam, steps, conv = lam.copy(), steps.copy(), conv.copy()
-        lam[redo], steps[redo], conv[redo] = l2, s2, c2
-    return lam, steps, conv
-
-
-def _certify(dde, lam, steps, conv, mult, gamma):
+            gamma = min(gamma, -1e-3)     # the default listing reaches the axis
+    msgs = []
     try:
-        cnt = count_roots(dde, re_min=gamma)
-    except ValueError as exc:  # e.g. gamma so far left that the root bound overflows
-        return False, None, f"count failed: {exc}", lam, steps, conv, mult
-    above = lam.real > gamma
-    n_listed = int(np.sum(mult[above]))
-    n_true = int(cnt) + int(getattr(cnt, "on_boundary", 0))
-    if n_true == n_listed and getattr(cnt, "certified", True):
-        return True, cnt, "", lam, steps, conv, mult
-    if n_true > n_listed:
-        # a multiple root shows as one Newton limit: check clusters by a disk count
-        mult = _multiplicities(dde, lam, mult, above)
-        n_listed = int(np.sum(mult[above]))
-        if n_true == n_listed:
-            return True, cnt, "multiple roots confirmed by disk counts", lam, steps, conv, mult
-    return False, cnt, f"count right of {gamma:.6g}: {n_true} certified vs {n_listed} listed", \
-        lam, steps, conv, mult
+        incs, cnt = isolate_and_count(target, lam, steps, gamma, max_evaluations=max_evaluations)
+    except ValueError as exc:         # gamma so far left that the root bound overflows
+        incs = isolate_roots(target, lam, steps, max_evaluations=max_evaluations)
+        cnt = None
+        msgs.append(f"no count right of {gamma:.6g}: {exc}")
+    right = [i for i in incs if i.box[0] > gamma]
+    across = [i for i in incs if i.box[0] <= gamma <= i.box[1]]
+    short = n_roots is not None and sum(_weight(i) for i in right) < n_roots
+    if re_min is None and incs and (across or cnt is None or not cnt.certified or short
+                                    or int(cnt) != sum(_weight(i) for i in right)):
+        # the proofs found roots the approximations missed (near-double partners) or a box
+        # across gamma: place gamma again among the proven boxes and count there
+        g2, _ = _choose_gamma(incs, n_roots)
+        if n_roots is None and g2 > 0:
+            g2 = min(g2, -1e-3)
+        if g2 != gamma:
+            gamma = g2
+            try:
+                cnt = count_roots(target, gamma, max_evaluations=max_evaluations)
+            except ValueError as exc:
+                cnt = None
+                msgs.append(f"no count right of {gamma:.6g}: {exc}")
+            right = [i for i in incs if i.box[0] > gamma]
+            across = [i for i in incs if i.box[0] <= gamma <= i.box[1]]
+    listed = sum(_weight(i) for i in right)
+    certified = (cnt is not None and cnt.certified and cnt.on_boundary == 0 and not across
+                 and all(i.certified for i in right) and int(cnt) == listed)
+    missing = 0
+    if cnt is not None and cnt.certified:
+        missing = int(cnt) + cnt.on_boundary - listed
+        if missing > 0:
+            msgs.append(f"the certified count right of {gamma:.6g} is {int(cnt)} but only "
+                        f"{listed} roots were found there")
+        elif missing < 0:
+            msgs.append(f"boxes hold {listed} roots right of {gamma:.6g} but the count is "
+                        f"{int(cnt)}")
+    elif cnt is not None:
+        msgs.append(f"count right of {gamma:.6g} not certified: {cnt.message}")
+    if across:
+        msgs.append(f"{len(across)} box(es) straddle Re s = {gamma:.6g}")
+    unc = [i for i in right if not i.certified]
+    if unc:
+        msgs.append(f"{len(unc)} root box(es) could not be certified")
+    keep = right + across
+    keep.sort(key=lambda i: (-i.center.real, -i.center.imag))
+    lam_l, err_l, bnd_l = _expand(keep, steps_of)
+    order = np.lexsort((-lam_l.imag, -lam_l.real))
+    lam_l, err_l, bnd_l = lam_l[order], err_l[order], bnd_l[order]
+    if n_roots is not None:
+        lam_l, err_l, bnd_l = lam_l[:n_roots], err_l[:n_roots], bnd_l[:n_roots]
+    return _Listing(lam_l, err_l, bnd_l, np.ones(lam_l.size, bool), gamma, bool(certified), cnt,
+                    incs, missing, "; ".join(msgs))
 
 
-def _multiplicities(dde, lam, mult, above):
-    mult = mult.copy()
-    # only ill-conditioned roots can be multiple: |f'| small against |f| scale
-    for i in np.flatnonzero(above):
-        z = lam[i]
-        others = np.delete(lam, i)
-        dist = np.min(np.abs(others - z)) if others.size else 1.0
-        r = min(1e-3 * (1 + abs(z)), 0.3 * dist) if dist > 0 else 1e-3 * (1 + abs(z))
-        try:
-            c = count_in_disk(dde, z, r)
-        except ValueError:
-            continue
-        if int(c) > mult[i]:
-            mult[i] = int(c)
-    return mult
+class _Box:
+    """A provisional box around an approximation (to place gamma before the proofs)."""
+
+    def __init__(self, z, r):
+        self.center, self.count = z, 1
+        self.symmetric = z.imag - r <= 0
+        h = max(abs(z.imag) + r, r)
+        self.box = (z.real - r, z.real + r, -h if self.symmetric else z.imag - r,
+                    h if self.symmetric else z.imag + r)
 
 
-def _boundary_band(lam, err):
-    return np.maximum(64 * _EPS * np.maximum(np.abs(lam), 1.0), 4 * err)
+def _provisional(lam, steps):
+    r = np.maximum(64.0 * steps, 1e-6 * (1.0 + np.abs(lam)))
+    return [_Box(complex(z), float(q)) for z, q in zip(lam, r)]
 
 
-def _finish(dde0, dde, lam, err, conv, mult, N, cert, gamma, count, hist, t0, msg, re_min, certify,
-            n_roots=None):
-    mult = mult if mult is not None else np.ones(len(lam), dtype=int)
-    # expand multiplicities so that every root appears as often as it counts
-    lam = np.repeat(lam, mult)
-    err = np.repeat(err, mult)
-    conv = np.repeat(conv, mult)
-    band = _boundary_band(lam, err)
-    onb = np.abs(lam.real) <= band
-    n_unst = int(np.count_nonzero((lam.real > 0) & ~onb))
-    if certify and (np.isnan(gamma) or gamma >= 0):
-        # the listing is not complete down to the axis: count the unstable roots independently
-        try:
-            c0 = count_roots(dde, re_min=0.0)
-            n_unst = int(c0)
-        except ValueError:
-            pass
-    res = _residuals(dde, lam)
-    bad = err > 1e-12 * np.maximum(1.0, np.abs(lam)) * 1e3
-    if np.any(bad):
-        msg = (msg + "; " if msg else "") + f"{int(np.sum(bad))} root(s) ill-conditioned (error estimate > 1e-9 rel)"
-    sp = Spectrum(roots=lam, residuals=res, error_estimates=err, N=int(N), certified=bool(cert),
-                  gamma=float(gamma), n_unstable=n_unst, on_boundary=lam[onb], count=count,
-                  multiplicities=mult, converged=conv, history=hist,
-                  elapsed=time.perf_counter() - t0, system=dde0, message=msg)
-    return sp
+def _steps_lookup(lam, steps):
+    def steps_of(c):
+        if lam.size == 0:
+            return 2 * _EPS * abs(c)
+        i = int(np.argmin(np.abs(lam - complex(c.real, abs(c.imag)))))
+        return float(max(steps[i], 2 * _EPS * abs(c)))
+    return steps_of
 
 
-def _ode_spectrum(dde0, dde, n_roots, re_min, t0, certify):
-    ev = np.linalg.eigvals(dde.A0)
-    # eigvals returns exact conjugate pairs already
-    lam = np.sort_complex(ev.astype(complex))
-    lam = lam[np.lexsort((-lam.imag, -lam.real))]
-    err = 4 * _EPS * np.maximum(np.abs(lam), np.linalg.norm(dde.A0, 2))
+def _uncertified(dde, lam, steps, conv, n_roots, re_min):
+    """The listing without proofs (``certify=False``): Newton limits right of a gap."""
+    full = np.concatenate([lam, lam[lam.imag != 0].conj()])
+    e = np.concatenate([steps, steps[lam.imag != 0]])
+    cv = np.concatenate([conv, conv[lam.imag != 0]])
+    order = np.lexsort((-full.imag, -full.real))
+    full, e, cv = full[order], e[order], cv[order]
     if re_min is not None:
-        lam, err = lam[lam.real > re_min], err[lam.real > re_min]
-    elif n_roots is not None:
-        lam, err = lam[:n_roots], err[:n_roots]
-    conv = np.ones(lam.shape, bool)
-    return _finish(dde0, dde, lam, err, conv, np.ones(len(lam), int), 0, True,
-                   float(re_min) if re_min is not None else -np.inf, None,
-                   [{"N": 0, "found": len(lam), "certified": True}], t0, "ODE: eigenvalues of A0",
-                   re_min, False)
+        keep = full.real > re_min
+        gamma = float(re_min)
+    else:
+        K = n_roots if n_roots is not None else max(6, int(np.count_nonzero(full.real > -1e-9)))
+        gamma = _gamma_between(full.real, min(K, full.size)) if full.size else math.nan
+        keep = full.real > gamma
+    full, e, cv = full[keep], e[keep], cv[keep]
+    if n_roots is not None:
+        full, e, cv = full[:n_roots], e[:n_roots], cv[:n_roots]
+    return _Listing(full, e, np.full(full.size, math.nan), cv, gamma, False,
+                    message="not certified (certify=False)")
+
+
+def _gamma_between(reals: np.ndarray, K: int) -> float:
+    """A real part strictly between the K-th rightmost root and the next distinct real part."""
+    r = np.sort(reals)[::-1]
+    if K >= len(r):
+        last = r[-1]
+        return last - max(0.5, 0.5 * abs(last))
+    a = r[K - 1]
+    below = r[K:][r[K:] < a - 1e-9 * max(1.0, abs(a))]
+    if below.size == 0:
+        return a - max(0.5, 0.5 * abs(a))
+    return 0.5 * (a + below[0])
+
+
+# ---------------------------------------------------------------------------------------------
+def _check_args(n_roots, re_min, tol, N, certify, max_N):
+    """The checked arguments of :func:`spectrum` (names and ranges in the messages)."""
+    if n_roots is not None:
+        n_roots = _checks.integer(n_roots, "n_roots", lo=1, hi=_MAX_ROOTS)
+    if re_min is not None:
+        re_min = _checks.real(re_min, "re_min")
+    if n_roots is not None and re_min is not None:
+        raise ValueError("give n_roots or re_min, not both")
+    tol = _checks.real(tol, "tol", lo=1e-16, hi=1e-2, hi_open=True)
+    if N is not None:
+        N = collocation._check_N(N)
+    certify = _checks.flag(certify, "certify")
+    max_N = collocation._check_N(max_N, "max_N")
+    return n_roots, re_min, tol, N, certify, max_N
+
+
+def spectrum(system, n_roots=None, re_min=None, tol: float = 1e-12, N=None, *, certify: bool = True,
+             max_N: int = 400, max_evaluations: int = 20_000) -> Spectrum:
+    """Rightmost characteristic roots of a linear retarded delay system, proven.
+
+    Parameters
+    ----------
+    system : LinearDDE, QuasiPolynomial or model
+        Coerced by :func:`delaystab.systems.as_dde` (a model at its default parameters).
+    n_roots : int, optional
+        Return the ``n_roots`` rightmost roots (each root of a conjugate pair counted).
+    re_min : float, optional
+        Return all roots with Re s > re_min.
+    tol : float
+        Relative accuracy asked of every returned root (Newton is run to the rounding level; a
+        root whose estimated error exceeds ``tol`` relative is reported in ``message``).
+    N : int, optional
+        Fixed collocation degree (default: chosen automatically and grown until certified).
+    certify : bool
+        Prove the roots and the completeness of the listing (default True).  Stability then
+        comes from a certified count at Re s = 0 in any case.
+    max_N : int
+        Largest degree the automatic choice may reach (also limited by n (N + 1) <=
+        ``_checks.MAX_COLLOCATION_SIZE``).
+    max_evaluations : int
+        Budget of ball evaluations of each certified count (see
+        :func:`delaystab.certify.count_roots`; floating evaluations get 50 times it).  Beyond
+        it the result is returned uncertified with the reason in ``message``.
+
+    Returns
+    -------
+    Spectrum
+
+    Raises
+    ------
+    TypeError
+        An argument of the wrong type (``certify`` must be a bool, ``n_roots``/``N``/``max_N``
+        integers, ``re_min``/``tol`` real numbers).
+    ValueError
+        An argument out of range (named in the message), both ``n_roots`` and ``re_min``, or
+        a system too large for the collocation size limit.
+
+    Examples
+    --------
+    >>> import delaystab as ds
+    >>> sp = ds.spectrum(ds.LinearDDE([[0.0]], [(1.0, [[-2.0]])]))   # k tau = 2 > pi/2
+    >>> sp.n_unstable, sp.certified, sp.stability_certified
+    (2, True, True)
+
+    Notes
+    -----
+    With neither ``n_roots`` nor ``re_min`` the result holds the rightmost six roots and every
+    root with Re s >= 0 (all unstable roots are listed when the listing is certified).
+    """
+    t0 = time.perf_counter()
+    n_roots, re_min, tol, N, certify, max_N = _check_args(n_roots, re_min, tol, N, certify, max_N)
+    max_evaluations = _checks.integer(max_evaluations, "max_evaluations", lo=1)
+    dde0 = as_dde(system)
+    dde, _ = balance(dde0)
+    # the proofs are about the function given: a quasi-polynomial's own exact coefficients
+    # (its companion realisation rounds p / lead, which moves the roots of a cluster)
+    target = system if isinstance(system, QuasiPolynomial) else dde
+    hist = []
+    with blas_single():
+        if not dde.delays:
+            ev = np.linalg.eigvals(dde.A0)
+            Ns = [0]
+        else:
+            top = min(max_N, collocation.max_degree(dde.n))
+            if top < collocation.N_MIN:
+                collocation.check_size(dde.n, collocation.N_MIN)
+            if N is not None:
+                collocation.check_size(dde.n, N)
+                Ns = [N]
+            else:
+                Ns = _degree_sequence(_initial_N(dde, n_roots or 6), top)
+            seeds = _ode_seeds(dde)
+        for Nk in Ns:
+            if Nk:
+                ev = collocation.eigenvalues(dde, Nk)
+                lam, steps, conv = _approximations(dde, ev[np.isfinite(ev)], Nk, n_roots, re_min,
+                                                   seeds)
+            else:
+                lam, steps, conv = _approximations(dde, ev, 0, n_roots, re_min, None)
+            if certify:
+                lst = _certify(target, lam, steps, n_roots, re_min, max_evaluations)
+            else:
+                lst = _uncertified(dde, lam, steps, conv, n_roots, re_min)
+            hist.append({"N": int(Nk), "found": int(lst.lam.size), "certified": lst.certified,
+                         "missing": int(lst.missing)})
+            if not certify or lst.certified or lst.missing <= 0:
+                break
+        if N is None and certify and not lst.certified and lst.missing > 0 and Ns[-1] == max_N:
+            lst.message += (f" (collocation up to N = {Nk}, the limit max_N / "
+                            f"_checks.MAX_COLLOCATION_SIZE)")
+        return _finish(dde0, dde, target, lst, int(Nk), hist, t0, certify, max_evaluations, tol)
+
+
+def _finish(dde0, dde, target, lst, N, hist, t0, certify, max_evaluations, tol):
+    lam, err = lst.lam, lst.err
+    res = _residuals(dde, lam)
+    msgs = [lst.message] if lst.message else []
+    clusters = [i for i in lst.inclusions if i.is_cluster and i.box[1] > lst.gamma]
+    if clusters:
+        msgs.append(f"{len(clusters)} cluster(s) of roots not separated: "
+                    + ", ".join(f"{c.count} in |s - ({c.center:.6g})| <= {c.radius:.2g}"
+                                for c in clusters[:4]))
+    count0 = None
+    n_unst, n_und, onb = None, 0, np.zeros(0, complex)
+    if certify and lst.certified and lst.gamma < 0:
+        # every root right of gamma < 0 is in a proven box: decide each box's side of the axis
+        right = [i for i in lst.inclusions if i.box[0] > lst.gamma]
+        n_unst = sum(_weight(i) for i in right if i.box[0] > 0)
+        straddle = [i for i in right if i.box[0] <= 0 <= i.box[1]]
+        n_und = sum(_weight(i) for i in straddle)
+        onb = _expand(straddle, lambda c: 0.0)[0]
+        stab_cert = True
+    else:
+        stab_cert = False
+        try:
+            count0 = count_roots(target, 0.0, max_evaluations=max_evaluations)
+        except ValueError as exc:
+            msgs.append(f"no count at Re s = 0: {exc}")
+        if count0 is not None and count0.certified:
+            n_unst, n_und = int(count0), int(count0.on_boundary)
+            onb = count0.boundary_points
+            stab_cert = True
+            if certify is False:
+                msgs = [m for m in msgs if m != "not certified (certify=False)"]
+                msgs.append("roots not certified (certify=False); stability from the "
+                            "certified count at Re s = 0")
+        else:
+            if count0 is not None:
+                msgs.append(f"stability not certified: {count0.message}")
+            band = np.maximum(64 * _EPS * np.maximum(np.abs(lam), 1.0), 4 * err)
+            near = np.abs(lam.real) <= band
+            n_unst = int(np.count_nonzero((lam.real > 0) & ~near))
+            onb = lam[near]
+    bad = err > tol * np.maximum(1.0, np.abs(lam)) * 1e3
+    if np.any(bad):
+        msgs.append(f"{int(np.sum(bad))} root(s) ill-conditioned (error estimate > "
+                    f"{tol * 1e3:.0e} relative)")
+    uniq, mult = _multiplicities(lam)
+    return Spectrum(roots=lam, residuals=res, error_estimates=err, N=int(N),
+                    certified=bool(lst.certified), gamma=float(lst.gamma), n_unstable=int(n_unst),
+                    on_boundary=onb, count=lst.count, multiplicities=mult, converged=lst.conv,
+                    history=hist, elapsed=time.perf_counter() - t0, system=dde0,
+                    message="; ".join(m for m in msgs if m), error_bounds=lst.bound,
+                    clusters=clusters, n_undecided=int(n_und), stability_certified=stab_cert,
+                    count_at_zero=count0)
+
+
+def _multiplicities(lam):
+    uniq, mult = [], []
+    for z in lam:
+        if uniq and uniq[-1] == z:
+            mult[-1] += 1
+        else:
+            uniq.append(z)
+            mult.append(1)
+    return np.array(uniq, complex), np.array(mult, int)
 
 
 def rightmost(system, k: int = 1, **kw) -> np.ndarray:
@@ -601,11 +785,12 @@ def rightmost(system, k: int = 1, **kw) -> np.ndarray:
     >>> bool(abs(z[0] - (-0.318131505 + 1.337235701j)) < 1e-9)
     True
     """
+    k = _checks.integer(k, "k", lo=1, hi=_MAX_ROOTS)
     return spectrum(system, n_roots=k, **kw).roots[:k]
 
 
 def stable(system, **kw) -> bool:
-    """True when every characteristic root has negative real part (certified count).
+    """True when every characteristic root has negative real part (certified count at 0).
 
     Parameters
     ----------
@@ -617,7 +802,8 @@ def stable(system, **kw) -> bool:
     Returns
     -------
     bool
-        False as well for a marginal system (a root on the imaginary axis).
+        False as well for a marginal system (a root on, or undecidably close to, the imaginary
+        axis) and when stability could not be certified.
 
     Examples
     --------
@@ -625,4 +811,4 @@ def stable(system, **kw) -> bool:
     >>> ds.stable(ds.LinearDDE([[0.0]], [(1.0, [[-1.0]])])), ds.stable(ds.LinearDDE([[0.0]], [(1.0, [[-2.0]])]))
     (True, False)
     """
-    return spectrum(system, **kw).stable
+    return bool(spectrum(system, **kw).stable)

@@ -14,7 +14,6 @@ from scipy.special import lambertw
 from delaystab import LinearDDE, QuasiPolynomial
 from delaystab.certify import RootCount, count_roots, count_in_disk, root_bound
 from delaystab._linalg import det_expansion
-from delaystab.certify._evaluator import _expand_sparse
 
 
 def delayed_integrator(k, tau):
@@ -274,26 +273,12 @@ def test_expansion_bound_contains_exact_coefficients(seed):
         assert err <= Fraction(float(rad[idx])), (idx, float(err), rad[idx])
     # the bound is a few hundred ulps of the largest coefficient, not a blanket
     assert np.max(rad) <= 1e-12 * np.max(np.abs(C))
-    check_sparse_terms(mats, n, exact)
 
 
-def check_sparse_terms(mats, n, exact):
-    idx, cm, cr = _expand_sparse(mats, n)
-    seen = set()
-    for t, k in enumerate(idx):
-        for i in range(n + 1):
-            key = (i,) + tuple(int(x) for x in k)
-            seen.add(key)
-            err = abs(Fraction(float(cm[t, i])) - exact.get(key, Fraction(0)))
-            assert err <= Fraction(float(cr[t, i])), (key, float(err), cr[t, i])
-    assert all(v == 0 for key, v in exact.items() if key not in seen)
-
-
-def test_sparse_expansion_many_delays():
+def test_many_delays_counted_from_the_matrices():
     rng = np.random.default_rng(11)
-    n, m = 3, 7                                          # (n+1)^(m+1) = 65536: sparse path
+    n, m = 3, 7                   # (n+1)^(m+1) = 65536 terms: det Delta from the matrices (LU)
     mats = [rng.standard_normal((n, n)) for _ in range(m + 1)]
-    check_sparse_terms(mats, n, exact_expansion(mats))
     sys = LinearDDE(mats[0], [(0.1 * (j + 1), A) for j, A in enumerate(mats[1:])])
     R = 1.1 * (np.linalg.norm(mats[0], 2) + sum(np.linalg.norm(A, 2) for A in mats[1:]))
     c = count_roots(sys, 0.0)
@@ -328,15 +313,17 @@ def test_rootcount_object():
     c = count_roots(delayed_integrator(2.0, 1.0), 0.0)
     assert isinstance(c, int) and isinstance(c, RootCount)
     assert c == 2 and c + 1 == 3 and c.count == 2
-    assert c.certified and c.method == "ball" and c.on_boundary == 0
+    assert c.certified and c.method == "float" and c.on_boundary == 0
     assert c.boundary_points.dtype == complex and c.boundary_points.size == 0
-    assert c.n_evaluations > 0 and c.radius > 0 and c.re_min == 0.0 and c.complete
+    assert c.n_float > 0 and c.radius > 0 and c.re_min == 0.0 and c.complete
+    cb = count_roots(delayed_integrator(2.0, 1.0), 0.0, method="ball")
+    assert cb == 2 and cb.certified and cb.method == "ball" and cb.n_evaluations > 0
     d = json.loads(json.dumps(c.to_dict()))
     assert d["count"] == 2 and d["certified"] is True and d["re_min"] == 0.0
     r = repr(c)
     assert "2 roots" in r and "Re s > 0" in r and "certified" in r
     c2 = pickle.loads(pickle.dumps(c))
-    assert c2 == 2 and c2.certified and c2.n_evaluations == c.n_evaluations
+    assert c2 == 2 and c2.certified and c2.n_float == c.n_float
     b = count_roots(delayed_integrator(1.0, math.pi / 2), 0.0)
     assert "on_boundary=2" in repr(b)
 
@@ -421,23 +408,32 @@ def test_speed_five_state_one_delay():
 # the segment certificate: jet at the midpoint and the term-wise bound of |f'''| over a box
 # ------------------------------------------------------------------------------------------
 def test_jet_and_third_derivative_bound_enclose():
-    import numpy as np
+    import mpmath as mp
     from flint import acb
-    from delaystab import LinearDDE
-    from delaystab.certify._evaluator import _evaluator
+    from delaystab.certify._system import charfun
     rng = np.random.default_rng(3)
     A0 = rng.standard_normal((4, 4)) - np.eye(4)
     sys = LinearDDE(A0, [(0.4, rng.standard_normal((4, 4))), (1.1, rng.standard_normal((4, 4)))])
-    ev = _evaluator(sys)
-    h = 1e-3
-    for m in (0.3 + 2.0j, -1.5 + 7.0j, 2.0 + 0.5j):
-        f, df, d2f = ev.jet_ball(acb(m.real, m.imag))
-        fl, dfl, d2fl = (complex(v[0]) for v in ev.f_df_float(np.array([m])))
-        for ball, val in ((f, fl), (df, dfl), (d2f, d2fl)):
-            assert abs(complex(ball.mid()) - val) <= 1e-9 * max(1.0, abs(val))
-        # |f'''| over the box [Re m - r, Re m + r] x [Im m - r, Im m + r], by central differences of f''
-        r = 0.2
-        bound = ev.d3_bound(m.real - r, m.real + r, abs(m) + 2 * r)
-        pts = m + r * (rng.uniform(-1, 1, 40) + 1j * rng.uniform(-1, 1, 40))
-        d3 = np.abs((ev.f_df_float(pts + h)[2] - ev.f_df_float(pts - h)[2]) / (2 * h))
-        assert np.all(d3 <= bound)
+    ev = charfun(sys).expansion
+
+    def mp_det(s):   # det Delta(s) in mpmath from the matrices, independent of the code
+        M = mp.matrix(4, 4)
+        for i in range(4):
+            for k in range(4):
+                v = (s if i == k else 0) - mp.mpf(sys.A0[i, k])
+                for tau, A in sys.delays:
+                    v -= mp.mpf(A[i, k]) * mp.exp(-s * mp.mpf(tau))
+                M[i, k] = v
+        return mp.det(M)
+    with mp.workdps(30):
+        for m in (0.3 + 2.0j, -1.5 + 7.0j, 2.0 + 0.5j):
+            balls = ev.jet_ball(acb(m.real, m.imag))
+            for k, ball in enumerate(balls):
+                ref = complex(mp.diff(mp_det, mp.mpc(m), k))
+                assert abs(complex(ball.mid()) - ref) <= float(ball.rad().upper()) + 1e-12 * abs(ref)
+            # |f'''| over the box [Re m - r, Re m + r] x [Im m - r, Im m + r] at sampled points
+            r = 0.2
+            bound = ev.d3_bound(m.real - r, m.real + r, abs(m) + 2 * r)
+            pts = m + r * (rng.uniform(-1, 1, 12) + 1j * rng.uniform(-1, 1, 12))
+            d3 = [abs(complex(mp.diff(mp_det, mp.mpc(p), 3))) for p in pts]
+            assert max(d3) <= bound

@@ -1,63 +1,57 @@
-r"""Certified counting of characteristic roots by the argument principle in ball arithmetic.
+r"""Certified counting of characteristic roots: the argument principle with proven error bounds.
 
 ``count_roots(system, re_min)`` returns the number of roots of f(s) = det Delta(s) (a
 ``LinearDDE``) or of a retarded ``QuasiPolynomial`` with Re s > re_min, with multiplicity, as an
-integer that cannot be wrong; ``count_in_disk(system, center, radius)`` counts the roots in a disk.
+integer that cannot be wrong; ``count_in_disk`` counts the roots in a disk; ``count_roots_batch``
+counts many systems in one call; ``isolate_roots`` proves simple roots and clusters near given
+approximations (used by :func:`delaystab.spectrum`).
 
 Why the count is rigorous
 -------------------------
-1. *The function is enclosed exactly.*  For a ``LinearDDE`` the determinant is expanded here as a
-   polynomial in (s, z_1..z_m), z_j = exp(-tau_j s), by the Laplace recursion over column subsets
-   in floating point.  The same recursion run on |entries| gives, coefficientwise, the sum of
-   |products| over permutations, and the standard error analysis of sums of products (Higham,
-   *Accuracy and Stability*, Lemma 3.1/3.5) bounds every computed coefficient's error by
-   gamma_K times that abs sum, K = (m + 2) n (n + 1) / 2 (plus an underflow term).  Every
-   coefficient becomes an ``arb`` ball that contains the exact coefficient of the exact
-   determinant of the given (binary) matrices.  A ``QuasiPolynomial``'s coefficients are exact.
-   The exponentials are evaluated by ``acb.exp`` on the exact delays, so f(B) is a true enclosure.
-2. *The contour encloses every root with Re s >= re_min.*  From s v = (A0 + sum Aj e^{-s tau_j}) v,
+1. *The contour encloses every root with Re s >= re_min.*  From s v = (A0 + sum Aj e^{-s tau_j}) v,
    |s| <= ||A0|| + sum ||Aj|| e^{-g tau_j} and Re s <= mu(A0) + sum ||Aj|| e^{-g tau_j} for any
-   induced norm / logarithmic norm mu (computed after a diagonal balancing; the smallest of the
-   1-, 2-, inf-norm bounds is used); for quasi-polynomials a Cauchy bound on the principal term and
-   the companion realisation.  The rectangle [g, X] x [-H, H] with a 5 % margin contains them all.
-3. *No winding is lost.*  The contour is cut into segments; on each, the third-order Taylor
-   form f(m) + f'(m)(s - m) + f''(m)(s - m)^2 / 2 + R (f, f', f'' enclosed at the midpoint from
-   one set of exponentials, |R| <= r^3 M3 / 6 with M3 a proven term-wise bound of |f'''| over a
-   box covering the segment: arb upper bounds of the coefficients and of e^{-tau_j Re s}, then
-   non-negative float sums inflated by 2 gamma_K) encloses f over the whole segment; when that
-   crude remainder is too wide, the second-order form with f'' enclosed over the box is tried
-   (both are enclosures).  A segment is accepted only if
-   that enclosure lies in a disk of radius < 0.97 |centre| (angular half-width < 76 deg), so the
-   continuous argument between two consecutive midpoints changes by less than 152 deg and equals
-   the principal value of the difference of their floating arguments.  The half contour starts
-   and ends on the real axis, where f is real and a certified sign fixes the argument exactly
-   (0 or pi); the sum is therefore exactly pi times the count (f real on the real axis: the lower
-   half mirrors the upper).  A floating pass (vectorised numpy) only places the segments; any
-   segment the ball check rejects is bisected, so the placement cannot affect the result.
-4. *Roots on the contour are not guessed.*  A segment that cannot be certified down to a width of
-   ~1e-12 of the contour size is reported; the count is then redone on the lines Re s = g +- delta
-   (both certified), the value is the count right of g + delta and ``on_boundary`` the number of
-   roots in the band |Re s - g| <= delta.
+   induced norm / logarithmic norm mu (:func:`delaystab._linalg.matrix_root_bound`, over the given
+   and a balanced similarity), and a Cauchy bound on the exact expansion of det Delta where it is
+   formed.  The rectangle [g, X] x [-H, H] with a 5 % margin contains them all.
+2. *f is enclosed on every segment of the contour* (:mod:`._contour`): a vectorised floating pass
+   with proven error bounds — the exponentials from ball-arithmetic factors and Taylor
+   polynomials (:mod:`._sides`), f from the exact-structure expansion with its proven coefficient
+   radii for small systems (:mod:`._expansion`) or from the matrices through an LU-based
+   preconditioner R with exactly known det R (:mod:`._matrix`, cost O(n^3) per point) — and ball
+   arithmetic (python-flint) at increasing precision where floating point cannot decide.
+3. *No winding is lost*: each accepted segment's image lies in a cone of half-angle < 76 deg, so
+   consecutive cone centres differ by less than 152 deg and the winding is the sum of principal
+   values.  The half contour starts and ends on the real axis, where f is real and its certified
+   sign fixes the argument exactly; the sum is exactly pi times the count.
+4. *Roots on the contour are not guessed.*  A segment that cannot be certified at the finest width
+   (~1e-12 of a side) and the highest precision (424 bits) is reported; the count is then redone on
+   Re s = g +- delta (both certified), the value is the count right of g + delta and
+   ``on_boundary`` the number of roots in the band |Re s - g| <= delta.
 """
 from __future__ import annotations
 
 import time
 
 from .. import _checks
-from ._contour import _count_in_disk, _count_roots
-from ._evaluator import _evaluator, _is_trivial, _root_bounds, flint
+from ._counts import count_disk, count_half_plane
+from ._flint import flint
+from ._isolate import Inclusion, isolate_roots
 from ._result import RootCount
+from ._system import charfun
 
-__all__ = ["RootCount", "count_roots", "count_in_disk", "root_bound"]
+__all__ = ["RootCount", "Inclusion", "count_roots", "count_roots_batch", "count_in_disk",
+           "root_bound", "isolate_roots"]
+
+_METHODS = ("auto", "ball")
 
 
 def count_roots(system, re_min: float = 0.0, *, radius=None, delta=None,
-                max_evaluations: int = 200_000) -> RootCount:
+                max_evaluations: int = 200_000, method: str = "auto") -> RootCount:
     r"""Certified number of characteristic roots with Re s > re_min (with multiplicity).
 
     Parameters
     ----------
-    system : LinearDDE or QuasiPolynomial
+    system : LinearDDE, QuasiPolynomial or model
         A linear retarded delay system (roots of det Delta) or a retarded quasi-polynomial; a
         model object with ``linear_dde()`` (``delaystab.models``) is linearised first.
     re_min : float
@@ -70,8 +64,13 @@ def count_roots(system, re_min: float = 0.0, *, radius=None, delta=None,
         Half-width of the boundary band used when a root lies within rounding of Re s = g.
         Default: tried from 1e-9 of the contour size upwards until both shifted counts certify.
     max_evaluations : int
-        Budget of ball evaluations (>= 1); beyond it the result is returned uncertified with
-        the reason in ``message``.
+        Budget (>= 1) of ball-arithmetic segment evaluations; floating segment evaluations are
+        limited to 50 times this.  Beyond it the result is returned uncertified
+        (``method == "budget"``) with the reason in ``message``.
+    method : {"auto", "ball"}
+        ``"auto"``: the floating pass with proven error bounds, ball arithmetic only where it
+        cannot decide (polynomial in the number of states: the matrix evaluator costs O(n^3) per
+        point).  ``"ball"``: every segment in ball arithmetic (slow; an independent check).
 
     Returns
     -------
@@ -82,10 +81,11 @@ def count_roots(system, re_min: float = 0.0, *, radius=None, delta=None,
     Raises
     ------
     TypeError
-        ``system`` of the wrong type, ``re_min`` not a real number.
+        ``system`` of the wrong type, an argument of the wrong type.
     ValueError
-        Non-finite ``re_min``, a neutral/advanced quasi-polynomial, non-positive ``radius``,
-        or ``re_min`` so far left that the root bound (growing like e^{-re_min tau}) is not finite.
+        Non-finite ``re_min``, a neutral/advanced quasi-polynomial, non-positive ``radius`` or
+        ``delta``, ``max_evaluations`` < 1, an unknown ``method``, or ``re_min`` so far left
+        that the root bound (growing like e^{-re_min tau}) is not finite.
 
     Examples
     --------
@@ -101,9 +101,55 @@ def count_roots(system, re_min: float = 0.0, *, radius=None, delta=None,
     if delta is not None:
         delta = _checks.positive(delta, "delta")
     max_evaluations = _checks.integer(max_evaluations, "max_evaluations", lo=1)
-    ev = _evaluator(system)
-    with flint.ctx.workprec(53):      # enclosures are rigorous at any precision; 53 bits is fastest
-        return _count_roots(ev, g, radius, delta, max_evaluations, t0)
+    method = _checks.choice(method, "method", _METHODS)
+    cf = charfun(system)
+    with flint.ctx.workprec(53):
+        return count_half_plane(cf, g, radius, delta, max_evaluations, t0,
+                                use_float=method == "auto")
+
+
+def count_roots_batch(systems, re_min: float = 0.0, **kw) -> list:
+    """:func:`count_roots` for many systems (e.g. the cells of a stability chart).
+
+    The characteristic functions are built once per distinct system (cached by their exact
+    matrices) and every count runs the floating pass with proven bounds, so a batch of small
+    systems costs a few hundred microseconds each.
+
+    Parameters
+    ----------
+    systems : iterable of LinearDDE, QuasiPolynomial or model
+        The systems.
+    re_min : float or sequence of float
+        One abscissa for all, or one per system.
+    **kw
+        Further keywords of :func:`count_roots` (``radius``, ``delta``, ``max_evaluations``,
+        ``method``).
+
+    Returns
+    -------
+    list of RootCount
+        In the order of ``systems``.
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`count_roots`; ``re_min`` of another length than ``systems``.
+
+    Examples
+    --------
+    >>> import delaystab as ds
+    >>> sys = [ds.LinearDDE([[0.0]], [(1.0, [[-k]])]) for k in (1.0, 2.0, 8.0)]
+    >>> [int(c) for c in count_roots_batch(sys)]
+    [0, 2, 4]
+    """
+    systems = list(systems)
+    if isinstance(re_min, (list, tuple)) or getattr(re_min, "ndim", 0) == 1:
+        gs = list(re_min)
+        if len(gs) != len(systems):
+            raise ValueError(f"re_min has {len(gs)} entries for {len(systems)} systems")
+    else:
+        gs = [re_min] * len(systems)
+    return [count_roots(s, g, **kw) for s, g in zip(systems, gs)]
 
 
 def root_bound(system, re_min: float = 0.0):
@@ -111,8 +157,8 @@ def root_bound(system, re_min: float = 0.0):
 
     The smallest of the induced 1-, 2-, inf-norm bounds ||A0|| + sum ||Aj|| e^{-re_min tau_j}
     (and log-norm bounds mu(A0) + ...) over the given and a diagonally balanced similarity, and a
-    Cauchy bound on the exact expansion of det Delta (or on the quasi-polynomial).  Unlike
-    ``LinearDDE.norm_bound`` it is insensitive to badly scaled states (hydraulic models).
+    Cauchy bound on the exact expansion of det Delta (or on the quasi-polynomial) where it is
+    formed.  Unlike ``LinearDDE.norm_bound`` it is insensitive to badly scaled states.
 
     Parameters
     ----------
@@ -139,16 +185,16 @@ def root_bound(system, re_min: float = 0.0):
     True
     """
     g = _checks.real(re_min, "re_min")
-    ev = _evaluator(system)
-    if _is_trivial(ev):
+    cf = charfun(system)
+    if cf.is_trivial():
         return 0.0, 0.0
-    return _root_bounds(ev, g)
+    with flint.ctx.workprec(53):
+        return cf.root_bounds(g)
 
 
-def count_in_disk(system, center, radius, *, delta=None, max_evaluations: int = 200_000) -> RootCount:
+def count_in_disk(system, center, radius, *, delta=None, max_evaluations: int = 200_000,
+                  method: str = "auto") -> RootCount:
     r"""Certified number of roots in the open disk |s - center| < radius (with multiplicity).
-
-    Used to confirm multiplicities and clusters of roots found numerically.
 
     Parameters
     ----------
@@ -163,6 +209,8 @@ def count_in_disk(system, center, radius, *, delta=None, max_evaluations: int = 
         (0, radius).
     max_evaluations : int
         Budget of ball evaluations (>= 1).
+    method : {"auto", "ball"}
+        As for :func:`count_roots` (points of a circle need ball exponentials either way).
 
     Returns
     -------
@@ -191,6 +239,7 @@ def count_in_disk(system, center, radius, *, delta=None, max_evaluations: int = 
     if delta is not None:
         delta = _checks.real(delta, "delta", lo=0.0, hi=rho, lo_open=True, hi_open=True)
     max_evaluations = _checks.integer(max_evaluations, "max_evaluations", lo=1)
-    ev = _evaluator(system)
+    method = _checks.choice(method, "method", _METHODS)
+    cf = charfun(system)
     with flint.ctx.workprec(53):
-        return _count_in_disk(ev, c, rho, delta, max_evaluations, t0)
+        return count_disk(cf, c, rho, delta, max_evaluations, t0, use_float=method == "auto")

@@ -1,410 +1,318 @@
-"""The argument principle along certified contour segments (rectangles and circles).
+r"""The argument principle along certified contour segments.
 
-The contour is cut into segments; a vectorised floating pass places them, and each is accepted
-only when a ball enclosure of f over it lies in a disk of radius < 0.97 |centre| (angular half-width
-< 76 deg), so that consecutive midpoint arguments differ by less than 152 deg and the winding is
-the sum of principal values.  A segment that cannot be certified down to ~1e-12 of the contour size
-marks a root within rounding of the contour; the count is then redone on shifted contours.
+A contour is a list of sides (:mod:`._sides`); the walk cuts every side into dyadic segments and
+certifies each with a *cone*: a float phase phi_k and a proven half-width beta_k < 76 deg with
+arg f(s) in (phi_k - beta_k, phi_k + beta_k) (mod 2 pi) and f(s) != 0 on the segment.  Two
+consecutive cones overlap at their common point, so the continuous argument changes between their
+centres by the principal value of phi_{k+1} - phi_k (|true change| < 152 deg); summed around the
+contour this is exactly 2 pi (closed) or pi (half contour of a real function, from the real axis
+to the real axis, whose end points have certified signs: phase exactly 0 or pi) times the number
+of enclosed roots.  Only atan2 is trusted to 1e-7 rad per phase (any libm is ~1e-16 accurate); the
+rounding to the nearest multiple guards the sum.
+
+All contours of a call are refined together: each round evaluates every pending segment of every
+contour in one vectorised floating pass (:meth:`CharFunction.floats`), bisects the failures, and
+hands segments that floating point cannot resolve (its own rounding is as large as |f|) to ball
+arithmetic, whose precision grows (53 ... 424 bits) when a ball evaluation is hopeless.  A segment
+that fails at the finest width and the highest precision marks a root within rounding of the
+contour: the walk reports it (``bad``) instead of guessing.
 """
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
-from .._linalg import UNIT_ROUNDOFF
-from ._evaluator import _Evaluator, _is_trivial, _root_bounds, acb, arb
-from ._result import RootCount
+from ._flint import acb, arb, flint
+from .._linalg import UNIT_ROUNDOFF as _U
+from ._sides import _FINE, LEVELS, ArcSet, Line, SideSet, _scaled, anchor_at, pow2_at_least
+from ._system import PRECISIONS, CharFunction
 
-_ACCEPT = 0.97           # enclosure radius / |midpoint| accepted on a segment (alpha < 76 deg)
-_FLOAT_RATIO = 0.85      # target Taylor-form radius / |f(m)| of the floating placement pass
-_MIN_REL_WIDTH = 1e-12   # segments are not bisected below this width relative to the contour size
-_MARGIN = 0.05           # relative distance of the right/top sides from the root bound
-_N0 = 4                  # minimum initial segments per side (the floating pass refines)
+_CHUNK = 50_000          # segments per vectorised float call (memory bound)
 
 
-class _BudgetExceeded(Exception):
-    """The evaluation budget of one count is spent."""
+class BudgetExceeded(Exception):
+    """The evaluation budget of one call is spent."""
 
 
-class _Budget:
-    def __init__(self, limit):
+class Budget:
+    """Ball evaluations (``used`` <= ``limit``) and float segment evaluations (<= 50 limit)."""
+
+    def __init__(self, limit: int):
         self.limit = int(limit)
         self.used = 0
+        self.float_used = 0
+        self.float_limit = 50 * int(limit)
+
+    def spend_ball(self, k: int = 1):
+        self.used += k
+        if self.used > self.limit:
+            raise BudgetExceeded
+
+    def spend_float(self, k: int):
+        self.float_used += k
+        if self.float_used > self.float_limit:
+            raise BudgetExceeded
 
 
-class _Line:
-    """Axis-parallel side: s = fixed + i u (vertical) or u + i fixed (horizontal), u from u0 to u1."""
+class Contour:
+    """Sides in path order; ``half``: the path runs from the real axis to the real axis (the
+    count of a real-symmetric region is its argument change / pi)."""
 
-    def __init__(self, fixed, u0, u1, vertical):
-        self.fixed, self.u0, self.u1, self.vertical = float(fixed), float(u0), float(u1), vertical
-
-    def point(self, u):
-        u = np.asarray(u, dtype=float)
-        return self.fixed + 1j * u if self.vertical else u + 1j * self.fixed
-
-    def length(self):
-        return abs(self.u1 - self.u0)
-
-    def grid(self, k):
-        u = np.linspace(self.u0, self.u1, k + 1)
-        u[0], u[-1] = self.u0, self.u1
-        return u
-
-    def ball(self, ua, ub):
-        """(midpoint ball, offset ball O) with the segment inside mid + O."""
-        um = 0.5 * (ua + ub)
-        r = 0.5 * abs(ub - ua) * (1.0 + 4 * UNIT_ROUNDOFF) + 2 * UNIT_ROUNDOFF * abs(um) + 1e-300
-        if self.vertical:
-            return acb(self.fixed, um), acb(0, arb(0, r)), complex(self.fixed, um)
-        return acb(um, self.fixed), acb(arb(0, r), 0), complex(um, self.fixed)
+    def __init__(self, sides, half: bool):
+        self.sides = list(sides)
+        self.half = half
 
 
-class _Arc:
-    """Circle s = c + rho exp(i u), u from u0 to u1."""
-
-    def __init__(self, c, rho, u0=0.0, u1=2 * math.pi):
-        self.c, self.rho, self.u0, self.u1 = complex(c), float(rho), float(u0), float(u1)
-
-    def point(self, u):
-        return self.c + self.rho * np.exp(1j * np.asarray(u, dtype=float))
-
-    def length(self):
-        return self.rho * abs(self.u1 - self.u0)
-
-    def grid(self, k):
-        u = np.linspace(self.u0, self.u1, k + 1)
-        u[0], u[-1] = self.u0, self.u1
-        return u
-
-    def ball(self, ua, ub):
-        um = 0.5 * (ua + ub)
-        m = self.c + self.rho * complex(math.cos(um), math.sin(um))
-        # arc points lie within rho |u - um| of the exact arc midpoint; add the rounding of m
-        # and of the float endpoint 2 pi
-        r = (self.rho * (0.5 * abs(ub - ua) + 8 * UNIT_ROUNDOFF * (abs(um) + 1)) * (1.0 + 1e-12)
-             + 8 * UNIT_ROUNDOFF * (abs(self.c) + self.rho) + 1e-300)
-        return acb(m.real, m.imag), acb(arb(0, r), arb(0, r)), m
-
-
-def _refine_float(ev: _Evaluator, sides, grids, minws, max_points=20000):
-    """Split segments until the floating estimate (r|f'| + r^2|f''|) / |f| <= _FLOAT_RATIO.
-
-    All sides are refined together (one vectorised evaluation per round).  This only places
-    the segments; the ball pass decides.
-    """
-    grids = list(grids)
-    done = [False] * len(sides)
-    for _ in range(64):
-        mids, rads, owners = [], [], []
-        for k, (side, u) in enumerate(zip(sides, grids)):
-            if done[k]:
-                continue
-            um = 0.5 * (u[:-1] + u[1:])
-            r = 0.5 * np.abs(np.diff(u)) * (side.rho if isinstance(side, _Arc) else 1.0)
-            mids.append(side.point(um))
-            rads.append(r)
-            owners.append((k, um))
-        if not owners:
+def _float_eval(cf: CharFunction, S, sid, j0, j1, budget, evaluators=None):
+    """One vectorised floating pass over segments [j0, j1] of sides ``sid`` of the set ``S``:
+    (ok, phase, hopeless, need) arrays."""
+    K = sid.size
+    budget.spend_float(K)
+    jm, mh, dm, r = S.geometry(sid, j0, j1)
+    Z, eps, unsafe, Zub = S.exps(sid, jm)
+    Ymax = S.max_abs_exps(sid, Zub, r)
+    ok = np.zeros(K, dtype=bool)
+    phase = np.zeros(K)
+    hopeless = np.ones(K, dtype=bool)
+    need = np.full(K, 2.0)
+    todo = np.ones(K, dtype=bool)
+    for n_ev, ev in enumerate(cf.floats if evaluators is None else evaluators):
+        idx = np.flatnonzero(todo)
+        if idx.size == 0:
             break
-        z = np.concatenate(mids)
-        f, df, d2f = ev.f_df_float(z)
-        r_all = np.concatenate(rads)
-        # radius of the ball pass's third-order Taylor form relative to |f| (floating estimate)
-        d3 = ev.d3_bound_float(z.real - r_all, np.abs(z) + r_all)
-        ratio = ((r_all * np.abs(df) + 0.5 * r_all * r_all * np.abs(d2f) + r_all ** 3 * d3 / 6.0)
-                 / np.maximum(np.abs(f), 1e-300))
-        pos = 0
-        for (k, um), r in zip(owners, rads):
-            q = ratio[pos:pos + len(r)]
-            pos += len(r)
-            bad = ~(q <= _FLOAT_RATIO) & (r > minws[k])
-            u = grids[k]
-            if not np.any(bad) or len(u) + np.count_nonzero(bad) > max_points:
-                done[k] = True    # placed (or left to the ball pass and its budget)
-                continue
-            grids[k] = np.insert(u, np.flatnonzero(bad) + 1, um[bad])
-    return grids
+        for a in range(0, idx.size, _CHUNK):
+            sl = idx[a:a + _CHUNK]
+            o, p, h, nd = ev.float_check(mh[sl], dm[sl], r[sl], Z[sl], eps[sl], Zub[sl],
+                                         Ymax[sl], unsafe[sl])
+            ok[sl] = o
+            phase[sl] = p
+            hopeless[sl] = hopeless[sl] & h
+            if n_ev == 0:
+                need[sl] = nd
+        # the next evaluator only where this one was limited by its own rounding: a segment
+        # that is merely too long is split instead
+        todo &= ~ok & hopeless
+    return ok, phase, hopeless, need
 
 
-def _check(ev: _Evaluator, side, ua, ub, budget):
-    """Certify one segment: returns (ok, phi, midpoint, hopeless)."""
-    s, O, m = side.ball(ua, ub)
-    budget.used += 1
-    # third-order Taylor form: f(m) + f'(m) (s - m) + f''(m) (s - m)^2 / 2 + R, |R| <= r^3 M3 / 6
-    # with r >= |s - m| and M3 >= max |f'''| over the box (the term-wise bound d3_bound); the jet
-    # at the point avoids the cancellation that a box evaluation suffers near clustered roots
-    fm, dfm, d2m = ev.jet_ball(s)
-    O2 = O * O
-    F = fm + dfm * O + d2m * O2 * 0.5
-    c = complex(F.mid())
-    ac = abs(c)
-    rr = math.hypot(float(F.real.rad()), float(F.imag.rad())) * (1 + 1e-12)  # disk radius of the box
-    if rr < _ACCEPT * ac and math.isfinite(rr):
-        B = s + O
-        rO = math.nextafter(float(abs(O).upper()), math.inf)
-        rho = math.nextafter(float(abs(B).upper()), math.inf)
-        if B.real.rad() == 0 and B.real.mid().is_exact():
-            lo = hi = float(B.real.mid())     # exact real part (vertical sides): cache hits
-        else:
-            lo = math.nextafter(float(B.real.lower()), -math.inf)
-            hi = math.nextafter(float(B.real.upper()), math.inf)
-        rem = ev.d3_bound(lo, hi, rho) * (rO * rO * rO) / 6.0 * (1 + 1e-12)
-        tot = (rr + rem) * (1 + 1e-12)
-        if tot < _ACCEPT * ac and math.isfinite(tot):
-            return True, math.atan2(c.imag, c.real), m, False
-        # the crude remainder failed: the second-order form with f'' enclosed over the box
-        budget.used += 1
-        F = fm + dfm * O + ev.d2f_ball(s + O) * O2 * 0.5
-        c = complex(F.mid())
-        rr = math.hypot(float(F.real.rad()), float(F.imag.rad())) * (1 + 1e-12)
-        if (rr < _ACCEPT * abs(c)) and math.isfinite(rr):
-            return True, math.atan2(c.imag, c.real), m, False
-    # hopeless when the point value alone is about as wide as its distance from 0: shorter
-    # segments shrink only the Taylor terms, so the contour is within rounding of a root here
-    cm = complex(fm.mid())
-    hopeless = not (float(fm.real.rad()) + float(fm.imag.rad()) < 0.5 * _ACCEPT * abs(cm))
-    return False, 0.0, m, hopeless
-
-
-def _point(ev: _Evaluator, z, budget):
-    """Certify a real end point of the half contour: (ok, phi) with phi exactly 0 or pi.
-
-    f is real on the real axis (real coefficients), so a real enclosure that excludes 0 fixes
-    its argument exactly; the chain of midpoint arguments then starts and ends without error.
-    """
-    budget.used += 1
-    F = ev.f_ball(acb(z.real, 0.0))
-    re = F.real
-    lo, hi = float(re.mid()), float(re.rad())
-    ok = abs(lo) > hi * (1 + 1e-12) and math.isfinite(hi)
-    return ok, (0.0 if lo > 0 else math.pi) if ok else 0.0
-
-
-def _walk(ev: _Evaluator, sides, minw, budget, start_pt=None, end_pt=None, closed=False):
-    """Argument change along consecutive sides (and optional certified end points).
-
-    Returns (ok, dtheta, bad): bad is a list of (side index, midpoint) of segments that could
-    not be certified down to the width minw (the contour passes within rounding of a root).
-    """
-    phis = []
-    bad = []
-    if start_pt is not None:
-        ok, ph = _point(ev, start_pt, budget)
+def _ball_segment(cf, side, j0, j1, budget, prec_index=0, max_prec=len(PRECISIONS), minw=4):
+    """Certify [j0, j1] in balls, bisecting and raising the precision; returns (cones, bad)."""
+    cones, bad = [], []
+    stack = [(j0, j1, prec_index)]
+    while stack:
+        a, b, pi = stack.pop()
+        budget.spend_ball()
+        prec = PRECISIONS[pi]
+        with flint.ctx.workprec(prec):
+            mid, O = side.ball(a, b)
+            ok, ph, hopeless = cf.ball(mid, O, prec)
         if ok:
-            phis.append(ph)
-        else:
-            bad.append((-1, start_pt))
-    grids, minws = [], []
-    for side in sides:
-        L = side.length()
-        # initial grid resolves the slowest-decaying oscillation e^{-i tau_j Im s} of one delay;
-        # the floating pass refines where higher harmonics or nearby roots need it
-        tau = ev.tau_single
-        if isinstance(side, _Arc):
-            n0 = 16 + int(math.ceil(L * tau / math.pi)) + 2 * ev.n
-        elif side.vertical:
-            n0 = _N0 + int(math.ceil(L * tau / math.pi))
-        else:
-            n0 = _N0 + int(math.ceil(min(0.5 * L * tau, 1e6)))
-        if n0 > budget.limit:
-            raise _BudgetExceeded
-        grids.append(side.grid(n0))
-        minws.append(minw)
-    grids = _refine_float(ev, sides, grids, minws)
-    for k, (side, u) in enumerate(zip(sides, grids)):
-        # ball pass in path order; a failing segment is bisected (depth first, order kept)
-        stack = [(u[i], u[i + 1]) for i in range(len(u) - 2, -1, -1)]
-        scale = side.rho if isinstance(side, _Arc) else 1.0
-        while stack:
-            ua, ub = stack.pop()
-            if budget.used > budget.limit:
-                raise _BudgetExceeded
-            ok, ph, m, hopeless = _check(ev, side, ua, ub, budget)
-            if ok:
-                phis.append(ph)
-                continue
-            if hopeless or 0.5 * abs(ub - ua) * scale <= minw:
-                bad.append((k, m))
-                continue
-            um = 0.5 * (ua + ub)
-            stack.append((um, ub))
-            stack.append((ua, um))
-    if end_pt is not None:
-        ok, ph = _point(ev, end_pt, budget)
-        if ok:
-            phis.append(ph)
-        else:
-            bad.append((len(sides), end_pt))
-    if bad:
-        return False, math.nan, bad
-    ph = np.asarray(phis + phis[:1] if closed else phis)
-    d = np.diff(ph)
-    d = (d + math.pi) % (2 * math.pi) - math.pi     # principal values, |true change| < 152 deg
-    return True, float(np.sum(d)), bad
+            cones.append((a, ph))
+            continue
+        if (hopeless or b - a < minw) and pi + 1 < max_prec:
+            stack.append((a, b, pi + 1))
+            continue
+        if hopeless or b - a < minw:
+            bad.append(complex(mid.mid()))
+            continue
+        c = (a + b) // 2
+        stack.append((c, b, pi))
+        stack.append((a, c, pi))
+    return cones, bad
 
 
-def _count_roots(ev, g, radius, delta, max_evaluations, t0):
-    if _is_trivial(ev):
-        n = ev.n
-        on = n if g == 0 else 0
-        val = n if g < 0 else 0
-        return RootCount(val, on_boundary=on, boundary_points=np.zeros(on, complex),
-                         certified=True, method="exact", re_min=g, radius=0.0, bound=0.0,
-                         message="f = c s^n: all roots at 0", elapsed=time.perf_counter() - t0)
-    budget = _Budget(max_evaluations)
-    try:
-        res = _count_rect(ev, g, radius, budget)
-        if res["ok"]:
-            return _result(res, g, budget, t0)
-        if res["bad_other"]:
-            return _result(res, g, budget, t0, certified=False,
-                           message="contour could not be certified away from Re s = re_min "
-                                   "(ill-conditioned evaluation)")
-        # a root within rounding of Re s = g: count on both sides of a thin band
-        scale = max(res["H"], abs(g), 1e-300)
-        deltas = [delta] if delta is not None else [scale * 10.0 ** k for k in (-9, -7, -5, -3)]
-        for d in deltas:
-            hi = _count_rect(ev, g + d, radius, budget)
-            if not hi["ok"]:
-                continue
-            lo = _count_rect(ev, g - d, radius, budget)
-            if not lo["ok"]:
-                continue
-            n_hi, n_lo = hi["count"], lo["count"]
-            pts = _boundary_points(res["bad_left"], scale, ev)
-            out = dict(hi)
-            out["H"] = res["H"]
-            return _result(out, g, budget, t0, on_boundary=n_lo - n_hi,
-                           boundary_points=pts if n_lo > n_hi else np.zeros(0, complex),
-                           delta=d, message=(f"{n_lo - n_hi} root(s) within {d:.2g} of Re s = {g:g}"
-                                             if n_lo > n_hi else
-                                             "contour near-miss resolved by shifted contours"))
-        return _result(res, g, budget, t0, certified=False,
-                       boundary_points=_boundary_points(res["bad_left"], scale, ev),
-                       message="roots on Re s = re_min could not be separated by shifted contours")
-    except _BudgetExceeded:
-        return RootCount(0, certified=False, method="ball", n_evaluations=budget.used, re_min=g,
-                         message=f"evaluation budget max_evaluations={max_evaluations} exceeded",
-                         elapsed=time.perf_counter() - t0)
+def _real_signs(cf: CharFunction, xs, budget, use_float: bool = True, ball: bool = True):
+    """Certified signs (+1/-1, 0 if not certified: a root there) of the real values f(x)."""
+    xs = [float(x) for x in xs]
+    out = np.zeros(len(xs), dtype=np.int64)
+    if use_float and xs:
+        m = len(cf.base_arb)
+        Z = np.zeros((len(xs), m), dtype=complex)
+        Zub = np.zeros((len(xs), m))
+        eps = np.zeros((len(xs), m))
+        fine = np.ones(len(xs), dtype=bool)
+        for i, x in enumerate(xs):
+            for k, h in enumerate(cf.base_arb):
+                z, E, e = _scaled(-(h * arb(x)), -float(h.mid()) * x / math.log(2.0))
+                if E > 1000 or not math.isfinite(e):
+                    fine[i] = False
+                elif E > -1000:
+                    Z[i, k] = math.ldexp(z.real, E)
+                    Zub[i, k] = abs(z.real) * (1 + e) * 2.0 ** E * (1 + 4 * _U)
+                    eps[i, k] = e
+                else:
+                    Zub[i, k] = 2.0 ** -999
+        budget.spend_float(len(xs))
+        mh = np.array(xs, dtype=complex)
+        todo = fine.copy()
+        for ev in cf.floats:
+            idx = np.flatnonzero(todo)
+            if idx.size == 0:
+                break
+            ok, ph, _, _ = ev.float_check(mh[idx], np.zeros(idx.size), np.zeros(idx.size), Z[idx],
+                                          eps[idx], Zub[idx], Zub[idx], ~fine[idx])
+            out[idx[ok]] = np.where(np.cos(ph[ok]) > 0, 1, -1)
+            todo[idx[ok]] = False
+    for i, x in enumerate(xs):
+        if out[i] or not ball:
+            continue
+        for prec in PRECISIONS:
+            budget.spend_ball()
+            sg = cf.real_sign_ball(x, prec)
+            if sg:
+                out[i] = sg
+                break
+    return out
 
 
-def _boundary_points(bad, scale, ev=None):
-    """Distinct approximate root locations near the uncertifiable segments (with conjugates).
+def _split(sid, j0, j1, need):
+    """Cut failed segments into 2^q equal pieces, 2^q ~ the estimated need (2 .. 8), never
+    below the finest width 2."""
+    if j0.size == 0:
+        return sid, j0, j1
+    with np.errstate(invalid="ignore", over="ignore"):
+        q = np.ceil(np.log2(np.clip(np.nan_to_num(need, nan=2.0, posinf=8.0), 2.0, 8.0)))
+    q = q.astype(np.int64)
+    width = j1 - j0
+    q = np.minimum(q, np.floor(np.log2(width // 2)).astype(np.int64))
+    q = np.maximum(q, 1)
+    pieces = np.int64(1) << q
+    out_s, out_a, out_b = [], [], []
+    for p in np.unique(pieces):
+        sel = pieces == p
+        a, w = j0[sel], width[sel] // p
+        offs = np.arange(p, dtype=np.int64)
+        s0 = (a[:, None] + offs[None, :] * w[:, None]).ravel()
+        out_s.append(np.repeat(sid[sel], p))
+        out_a.append(s0)
+        out_b.append(s0 + np.repeat(w, p))
+    return np.concatenate(out_s), np.concatenate(out_a), np.concatenate(out_b)
 
-    The midpoints are polished by a few floating Newton steps (kept only if they stay close), and
-    points within 1e-9 of the contour size from the real axis are taken as real.
+
+def walk(cf: CharFunction, contours, budget, use_float: bool = True, quick: bool = False,
+         ball: bool = True):
+    """Certified argument changes of several contours: list of (ok, total, bad) per contour.
+
+    ``total`` is the argument change in radians (a multiple of 2 pi, or of pi for half
+    contours, when ok); ``bad`` lists (side index, approximate point) where the contour passes
+    within rounding of a root.  ``quick``: give up earlier on a segment (widths down to 2^-24 of a
+    side, ball arithmetic up to 106 bits) -- for small boxes that can simply be moved;
+    ``ball=False``: floating pass only (a segment it cannot certify is reported bad).
     """
-    pts = []
-    for _, m in bad:
-        m = complex(m)
-        if ev is not None:
-            z = m
-            for _ in range(8):
-                f, df, _ = ev.f_df_float(np.array([z]))
-                if not (np.isfinite(f[0]) and np.isfinite(df[0])) or df[0] == 0:
-                    break
-                z = z - complex(f[0] / df[0])
-            if np.isfinite(z) and abs(z - m) <= 1e-6 * scale:
-                m = z
-        if abs(m.imag) <= 1e-9 * scale:
-            m = complex(m.real, 0.0)
-        if not any(abs(m - p) <= 1e-6 * scale for p in pts):
-            pts.append(m)
-    out = []
-    for p in pts:
-        out.append(p)
-        if p.imag != 0.0:
-            out.append(p.conjugate())
-    return np.array(sorted(out, key=lambda z: (-z.imag)), dtype=complex)
-
-
-def _result(res, g, budget, t0, **kw):
-    base = dict(certified=res["ok"], method=res.get("method", "ball"), n_evaluations=budget.used,
-                radius=res["H"], re_min=g, complete=res["complete"], bound=res["bound"],
-                elapsed=time.perf_counter() - t0)
-    base.update(kw)
-    return RootCount(res.get("count", 0), **base)
-
-
-def _count_rect(ev: _Evaluator, g: float, radius, budget):
-    """Argument principle on the upper half of the rectangle [g, X] x [0, H]."""
-    R, X = _root_bounds(ev, g)
-    if not math.isfinite(R):
-        raise ValueError(f"re_min={g!r} is too far left: the root bound |s| <= sum ||Aj|| e^(-re_min tau_j) "
-                         "is not finite in double precision")
-    if not R > 0:
-        R = 1e-300    # only f = c s^n has R = 0 (handled before); keep the rectangle non-degenerate
-    margin = _MARGIN * R
-    if radius is None:
-        H = R + margin
-        complete = True
+    minw = 1 << (LEVELS - 24) if quick else 4
+    max_prec = 2 if quick else len(PRECISIONS)
+    evaluators = cf.floats
+    nsides = [len(c.sides) for c in contours]
+    first = np.concatenate([[0], np.cumsum(nsides)])
+    sides = [s for c in contours for s in c.sides]
+    owner = np.repeat(np.arange(len(contours)), nsides)
+    n0 = np.array([s.n0 for s in sides], dtype=np.int64)
+    sid = np.repeat(np.arange(len(sides)), n0)
+    j0 = np.concatenate([np.arange(k, dtype=np.int64) for k in n0]) << LEVELS
+    j1 = j0 + (np.int64(1) << LEVELS)
+    acc_s, acc_a, acc_p = [], [], []
+    to_ball = []
+    if use_float:
+        S = SideSet(sides) if all(isinstance(s, Line) for s in sides) else ArcSet(sides)
+        while sid.size:
+            ok, ph, hopeless, need = _float_eval(cf, S, sid, j0, j1, budget, evaluators)
+            acc_s.append(sid[ok])
+            acc_a.append(j0[ok])
+            acc_p.append(ph[ok])
+            fail = ~ok
+            # floating point is out of its depth where the predicted piece would be narrower
+            # than the finest width (a high multiplicity, an ill-conditioned cluster): those go
+            # to ball arithmetic at once instead of being split without end
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                hopeless = hopeless | ~((j1 - j0).astype(float) / np.maximum(need, 1.0)
+                                        >= 2.0 * minw)
+            split = fail & ~hopeless & (j1 - j0 >= 2 * minw)
+            rest = fail & ~split
+            to_ball.extend(zip(sid[rest].tolist(), j0[rest].tolist(), j1[rest].tolist()))
+            sid, j0, j1 = _split(sid[split], j0[split], j1[split], need[split])
     else:
-        H = float(radius)
-        complete = H > R
-    Xc = min(H, X + margin)
-    if Xc <= g:
-        # no root has Re s >= g (it would satisfy Re s <= X < g)
-        return dict(ok=True, count=0, H=H, complete=complete, bound=R, method="bound",
-                    bad_left=[], bad_other=False)
-    n_est = H * ev.tau_single / math.pi     # oscillations along the left side
-    if n_est > budget.limit:
-        raise _BudgetExceeded
-    scale = max(H, abs(g), abs(Xc))
-    minw = _MIN_REL_WIDTH * scale
-    sides = [_Line(Xc, 0.0, H, True), _Line(H, Xc, g, False), _Line(g, H, 0.0, True)]
-    ok, dth, bad = _walk(ev, sides, minw, budget, start_pt=complex(Xc, 0.0), end_pt=complex(g, 0.0))
-    if not ok:
-        bad_left = [b for b in bad if b[0] >= 2]
-        bad_other = len(bad_left) != len(bad)
-        return dict(ok=False, count=0, H=H, complete=complete, bound=R, bad_left=bad_left,
-                    bad_other=bad_other)
-    cnt = dth / math.pi
-    k = int(round(cnt))
-    if abs(cnt - k) > 1e-6:  # cannot happen if the segments were certified; guard anyway
-        return dict(ok=False, count=k, H=H, complete=complete, bound=R, bad_left=[], bad_other=True)
-    return dict(ok=True, count=k, H=H, complete=complete, bound=R, bad_left=[], bad_other=False)
+        to_ball = list(zip(sid.tolist(), j0.tolist(), j1.tolist()))
+    bad = [[] for _ in contours]
+    ball_s, ball_a, ball_p = [], [], []
+    for k, a, b in to_ball:
+        side = sides[k]
+        if ball:
+            cs, bd = _ball_segment(cf, side, a, b, budget, max_prec=max_prec, minw=minw)
+        else:
+            cs, bd = [], [side.points(np.array([(a + b) // 2]))[0]]
+        for aa, ph in cs:
+            ball_s.append(k)
+            ball_a.append(aa)
+            ball_p.append(ph)
+        bad[owner[k]].extend((k - first[owner[k]], z) for z in bd)
+    cs = np.concatenate(acc_s + [np.array(ball_s, dtype=np.int64)])
+    ca = np.concatenate(acc_a + [np.array(ball_a, dtype=np.int64)])
+    cp = np.concatenate(acc_p + [np.array(ball_p, dtype=float)])
+    order = np.lexsort((ca, cs))
+    cs, cp = cs[order], cp[order]
+    # certified signs of the real-axis end points of the half contours, in one pass
+    ends = [(ci, c.sides[0].P.real, c.sides[-1].Q.real) for ci, c in enumerate(contours)
+            if c.half and not bad[ci]]
+    signs = _real_signs(cf, [x for _, a, b in ends for x in (a, b)], budget, use_float, ball)
+    sign_of = {}
+    for t, (ci, _, _) in enumerate(ends):
+        s0, s1 = int(signs[2 * t]), int(signs[2 * t + 1])
+        sign_of[ci] = (s0, s1)
+        if s0 == 0:
+            bad[ci].append((-1, contours[ci].sides[0].P))
+        if s1 == 0:
+            bad[ci].append((len(contours[ci].sides), contours[ci].sides[-1].Q))
+    bounds = np.searchsorted(cs, first)
+    out = []
+    for ci, c in enumerate(contours):
+        if bad[ci]:
+            out.append((False, math.nan, bad[ci]))
+            continue
+        phases = cp[bounds[ci]:bounds[ci + 1]]
+        if c.half:
+            s0, s1 = sign_of[ci]
+            phases = np.concatenate([[0.0 if s0 > 0 else math.pi], phases,
+                                     [0.0 if s1 > 0 else math.pi]])
+        else:
+            phases = np.concatenate([phases, phases[:1]])
+        d = np.diff(phases)
+        d = (d + math.pi) % (2 * math.pi) - math.pi
+        out.append((True, float(np.sum(d)), []))
+    return out
 
 
-def _count_in_disk(ev, c, rho, delta, max_evaluations, t0):
-    budget = _Budget(max_evaluations)
-    common = dict(method="ball", radius=rho, center=c, re_min=None)
-    try:
-        res = _count_disk(ev, c, rho, budget)
-        if res["ok"]:
-            return RootCount(res["count"], n_evaluations=budget.used, elapsed=time.perf_counter() - t0,
-                             **common)
-        deltas = [delta] if delta is not None else [d for d in (rho * 1e-9, rho * 1e-7, rho * 1e-5,
-                                                                 rho * 1e-3, rho * 1e-1)]
-        for d in deltas:
-            inner = _count_disk(ev, c, rho - d, budget)
-            if not inner["ok"]:
-                continue
-            outer = _count_disk(ev, c, rho + d, budget)
-            if not outer["ok"]:
-                continue
-            on = outer["count"] - inner["count"]
-            pts = np.array(sorted({complex(m) for _, m in res["bad"]}, key=lambda z: z.imag), complex)
-            return RootCount(inner["count"], on_boundary=on, boundary_points=pts if on else pts[:0],
-                             delta=d, n_evaluations=budget.used, elapsed=time.perf_counter() - t0,
-                             message=f"{on} root(s) within {d:.2g} of the circle", **common)
-        return RootCount(0, certified=False, n_evaluations=budget.used,
-                         boundary_points=np.array([m for _, m in res["bad"]], complex),
-                         elapsed=time.perf_counter() - t0,
-                         message="circle passes within rounding of a root; not separable", **common)
-    except _BudgetExceeded:
-        return RootCount(0, certified=False, n_evaluations=budget.used, elapsed=time.perf_counter() - t0,
-                         message=f"evaluation budget max_evaluations={max_evaluations} exceeded", **common)
+def count_from_total(total: float, half: bool):
+    """(count, ok): total / pi (half) or / 2 pi rounded, ok when within 0.25 of an integer."""
+    q = total / (math.pi if half else 2 * math.pi)
+    k = int(round(q))
+    return k, abs(q - k) <= 0.25
 
 
-def _count_disk(ev, c, rho, budget):
-    scale = abs(c) + rho
-    ok, dth, bad = _walk(ev, [_Arc(c, rho)], _MIN_REL_WIDTH * scale, budget, closed=True)
-    if not ok:
-        return dict(ok=False, count=0, bad=bad)
-    cnt = dth / (2 * math.pi)
-    k = int(round(cnt))
-    if abs(cnt - k) > 1e-6:
-        return dict(ok=False, count=k, bad=[])
-    return dict(ok=True, count=k, bad=[])
+def rectangle_sides(cf, x0, x1, y0, y1, *, half: bool, n0=None):
+    """Sides of the rectangle [x0, x1] x [y0, y1], counter-clockwise (``half``: y0 = 0 and the
+    path starts at (x1, 0) and ends at (x0, 0), the real-axis edge left out).  Small rectangles
+    take their corner exponentials from one ball evaluation at the centre."""
+    tau = cf.tau_single
+    H = y1 - y0
+    W = x1 - x0
+
+    def nv(L):
+        return n0 or pow2_at_least(4 + math.ceil(L * tau / math.pi))
+
+    def nh(L):
+        return n0 or pow2_at_least(4 + math.ceil(min(0.5 * L * tau, 1e6)))
+    c = [complex(x1, y0), complex(x1, y1), complex(x0, y1), complex(x0, y0)]
+    hmax = max((float(h.upper()) for h in cf.base_arb), default=0.0)
+    centre = complex(0.5 * (x0 + x1), 0.5 * (y0 + y1))
+    anchor = anchor_at(centre, cf.base_arb) if hmax * (W + H) <= 2 * _FINE else None
+    sides = [Line(c[0], c[1], nv(H), cf.base_arb, anchor),
+             Line(c[1], c[2], nh(W), cf.base_arb, anchor),
+             Line(c[2], c[3], nv(H), cf.base_arb, anchor)]
+    if not half:
+        sides.append(Line(c[3], c[0], nh(W), cf.base_arb, anchor))
+    return sides
+
+
+__all__ = ["Budget", "BudgetExceeded", "Contour", "walk", "count_from_total", "rectangle_sides",
+           "acb"]

@@ -8,8 +8,8 @@ from .._json import jsonable
 
 __all__ = ["RootCount"]
 
-_ATTRS = ("on_boundary", "boundary_points", "certified", "method", "n_evaluations", "radius",
-          "re_min", "center", "delta", "complete", "bound", "message", "elapsed")
+_ATTRS = ("on_boundary", "boundary_points", "certified", "method", "n_evaluations", "n_float",
+          "radius", "re_min", "center", "delta", "complete", "bound", "message", "elapsed")
 
 
 class RootCount(int):
@@ -33,10 +33,14 @@ class RootCount(int):
     certified : bool
         True when the integer value and ``on_boundary`` are both proven.
     method : str
-        ``"ball"`` (argument principle in ball arithmetic), ``"bound"`` (the root bound alone
-        excludes every root), ``"exact"`` (trivial system).
+        ``"float"`` (every segment certified by the floating pass with proven error bounds),
+        ``"float+ball"`` (some segments needed ball arithmetic), ``"ball"`` (ball arithmetic
+        only), ``"bound"`` (the root bound alone excludes every root), ``"exact"`` (trivial
+        system), ``"budget"`` (the budget ran out: not certified).
     n_evaluations : int
-        Ball evaluations of f and f' used.
+        Ball-arithmetic segment evaluations used.
+    n_float : int
+        Floating-point segment evaluations (with proven error bounds) used.
     radius : float
         Half-height H of the rectangle (count_roots) or the disk radius (count_in_disk).
     re_min : float or None
@@ -70,6 +74,7 @@ class RootCount(int):
         obj.certified = bool(attrs.pop("certified", True))
         obj.method = str(attrs.pop("method", "ball"))
         obj.n_evaluations = int(attrs.pop("n_evaluations", 0))
+        obj.n_float = int(attrs.pop("n_float", 0))
         obj.radius = float(attrs.pop("radius", float("nan")))
         re_min = attrs.pop("re_min", None)
         obj.re_min = None if re_min is None else float(re_min)
