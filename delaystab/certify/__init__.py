@@ -33,6 +33,7 @@ from __future__ import annotations
 import time
 
 from .. import _checks
+from .._linalg import blas_single
 from ._counts import count_disk, count_half_plane
 from ._flint import flint
 from ._isolate import Inclusion, isolate_roots
@@ -103,7 +104,7 @@ def count_roots(system, re_min: float = 0.0, *, radius=None, delta=None,
     max_evaluations = _checks.integer(max_evaluations, "max_evaluations", lo=1)
     method = _checks.choice(method, "method", _METHODS)
     cf = charfun(system)
-    with flint.ctx.workprec(53):
+    with flint.ctx.workprec(53), blas_single():
         return count_half_plane(cf, g, radius, delta, max_evaluations, t0,
                                 use_float=method == "auto")
 
@@ -188,7 +189,7 @@ def root_bound(system, re_min: float = 0.0):
     cf = charfun(system)
     if cf.is_trivial():
         return 0.0, 0.0
-    with flint.ctx.workprec(53):
+    with flint.ctx.workprec(53), blas_single():
         return cf.root_bounds(g)
 
 
@@ -241,5 +242,5 @@ def count_in_disk(system, center, radius, *, delta=None, max_evaluations: int = 
     max_evaluations = _checks.integer(max_evaluations, "max_evaluations", lo=1)
     method = _checks.choice(method, "method", _METHODS)
     cf = charfun(system)
-    with flint.ctx.workprec(53):
+    with flint.ctx.workprec(53), blas_single():
         return count_disk(cf, c, rho, delta, max_evaluations, t0, use_float=method == "auto")

@@ -22,6 +22,7 @@ import numpy as np
 
 from .. import _checks
 from .._json import jsonable
+from .._linalg import blas_single
 from ..systems import QuasiPolynomial
 from ._contour import Budget, BudgetExceeded
 from ._counts import box_contour, count_boxes, count_contours, half_plane_contour
@@ -191,7 +192,7 @@ def isolate_roots(system, approx, errors=None, *, separation=None, max_evaluatio
         return []
     cf = charfun(sys)
     budget = Budget(max_evaluations)
-    with flint.ctx.workprec(53):
+    with flint.ctx.workprec(53), blas_single():
         try:
             return _isolate(cf, sys, z, e, scale, separation, budget, refine)[0]
         except BudgetExceeded:
@@ -248,7 +249,7 @@ def isolate_and_count(system, approx, errors, re_min: float, *, max_evaluations:
     cf = charfun(sys)
     budget = Budget(max_evaluations)
     g = float(re_min)
-    with flint.ctx.workprec(53):
+    with flint.ctx.workprec(53), blas_single():
         try:
             contour, info = half_plane_contour(cf, g, None, budget.float_limit)
         except (ValueError, BudgetExceeded):

@@ -158,7 +158,11 @@ class MatrixEvaluator:
                 + n * 16 * _U + 1e-12
             bad = unsafe | ~finite | sing | ~np.all(np.isfinite(dX), axis=1) | ~np.isfinite(f0)
             ok = (phiF < 1.0) & (beta < BETA) & ~bad & ~too_long
-            hopeless = ~(f0 < 0.25) | bad
+            # hopeless: even a segment shrunk to its midpoint would fail (the rounding of R Delta
+            # alone, through the norm or the trace, is too large): ball arithmetic must decide
+            with np.errstate(all="ignore"):
+                beta0 = t0 + f0 * f0 / (2.0 * (1.0 - f0))
+            hopeless = ~((f0 < 0.5) & (beta0 < 0.75 * BETA)) | bad
             need = np.maximum(r * np.maximum(tG, gF) / 0.6, r * self.taus_ub.max(initial=0.0))
         return ok, phase, hopeless, need
 
