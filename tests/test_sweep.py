@@ -252,3 +252,26 @@ def test_two_parameter_plot(close_figures):
     assert {ax.get_xlabel(), ax.get_ylabel()} == {"tau0 [s]", "k [1/s]"}
     assert r.units == {"tau0": "s", "k": "1/s"}
     assert isinstance(r, SweepResult)
+
+
+def test_uncertified_samples_never_narrow_the_interval():
+    # k tau0 >= 5e298 >> pi/2: every sample is unstable (Prop. 2); e^{-s tau0} k overflows, so
+    # no method proves a verdict: the interval must still contain the truth P = 1, and no
+    # sample may be certified stable
+    r = sweep(PRIMARY, {"k": st.uniform(1e300, 1e300)}, 4, seed=1, fixed={"tau0": 0.05})
+    lo, hi = r.confidence_interval
+    assert hi == 1.0 and lo <= r.probability_unstable
+    assert (r.unstable | r.uncertified).all()
+    pl, ph = r.probability_bounds       # over every verdict of the unproven samples
+    assert pl <= r.probability_unstable <= ph == 1.0
+    d = r.to_dict(samples=False)
+    assert d["n_uncertified"] == r.n_uncertified and d["confidence_interval"][1] == 1.0
+
+
+def test_result_memory_is_bounded():
+    # 8 d + 35 bytes per sample, at most 2 GB: refused before any work
+    d3 = {"tau0": st.uniform(0.05, 0.07), "k": st.uniform(15, 5), "tauSV": st.uniform(0.01, 0.01)}
+    with pytest.raises(ValueError, match=r"n must be <= 33898305 for 3 parameter"):
+        sweep(PRIMARY, d3, 40_000_000)
+    r = sweep(PRIMARY, {"tau0": st.uniform(0.05, 0.07)}, 50, seed=1)
+    assert r.parameters["tau0"].flags.c_contiguous      # a column of the (n, d) F-order block

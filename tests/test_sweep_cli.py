@@ -73,3 +73,53 @@ def test_bad_input_is_one_line_exit_2(args, match, capsys):
     assert main(["sweep", "ehs-primary"] + args) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and match in err
+
+
+def test_outputs_are_never_clobbered_and_paths_checked_first(tmp_path, capsys):
+    old = tmp_path / "old.json"
+    old.write_text("keep")
+    base = ["sweep", "ehs-primary", "--dist", "tau0=uniform:0.05:0.12", "-n", "100"]
+    cases = [
+        (["--json", str(tmp_path / "x.png"), "-o", str(tmp_path / "x.png")], "the same path"),
+        (["--json", str(tmp_path / "a.json"), "--checkpoint", str(old)], "is a file"),
+        (["-o", str(tmp_path / "f.png"), "--checkpoint", str(tmp_path / "f.png")], "same path"),
+        (["--json", str(old), "--checkpoint", "/proc/no/such"], "cannot create"),
+        (["--samples"], "--samples needs --json"),
+        (["--samples", "--json", str(old), "-n", "2e6"], "at most 1000000 samples"),
+        (["--json", str(old), "--dist", "k=uniform:1:2", "--dist", "tauSV=uniform:0.01:0.02",
+          "-n", "4e7"], "n must be <= 33898305"),
+    ]
+    for extra, match in cases:
+        assert main(base + extra) == 2, extra
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and match in err, (extra, err)
+    assert old.read_text() == "keep"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old.json"]   # nothing created
+    # a good run replaces the file atomically (no .part file left), -n in e-notation
+    assert main(base[:-1] + ["1e2", "--json", str(old), "--quiet"]) == 0
+    assert json.loads(old.read_text())["n"] == 100
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old.json"]
+
+
+def test_progress_is_shown_in_logs(monkeypatch, capsys):
+    # stderr is not a terminal under pytest: the command still reports progress (a line per
+    # interval; the interval is shortened here from 10 s)
+    import delaystab.cli.sweep as cli_sweep
+    base = cli_sweep.Progress
+    monkeypatch.setattr(cli_sweep, "Progress", lambda label, enabled: base(label, enabled, 0.0))
+    assert main(["sweep", "ehs-primary", "--dist", "tau0=uniform:0.05:0.12", "-n", "300",
+                 "--chunk-size", "100"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err[:2] == [line for line in err[:2] if line.startswith("sweep: ")] and len(err) >= 2
+    assert "100/300" in err[0] and "200/300" in err[1]
+    assert main(["sweep", "ehs-primary", "--dist", "tau0=uniform:0.05:0.12", "-n", "300",
+                 "--chunk-size", "100", "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_uncertified_samples_are_reported(capsys):
+    # k tau0 >> pi/2: unstable by Prop. 2, but no method proves it in floating point
+    assert main(["sweep", "ehs-primary", "--dist", "k=uniform:1e300:2e300", "--set",
+                 "tau0=0.05", "-n", "3"]) == 1
+    out = capsys.readouterr().out
+    assert "UNCERTIFIED: 3 samples" in out and "interval [0, 1]" in out

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import concurrent.futures as cf
-import sys
+import os
 
 from ..sweep import sweep as monte_carlo
 from .._deps import require
@@ -12,6 +12,7 @@ from ._common import (MODEL_HELP, CLIError, Progress, add_command, check_figure_
                       parse_number, save_figure, say, unknown_parameter, use_agg, write_json)
 
 ORDER = 35
+MAX_JSON_SAMPLES = 1_000_000     # --samples: the JSON text of a sample is ~150 bytes
 
 _KINDS = {
     # kind: (number of arguments, meaning, builder)
@@ -49,7 +50,8 @@ def add_parser(subparsers, common_parents):
     sp.add_argument("model", metavar="MODEL", help=MODEL_HELP)
     sp.add_argument("--dist", action="append", default=[], metavar="NAME=KIND:A:B",
                     help="distribution of one parameter (repeatable), e.g. tau0=uniform:0.06:0.1")
-    sp.add_argument("-n", type=int, default=10000, metavar="N", help="samples (default 10000)")
+    sp.add_argument("-n", type=_count, default=10000, metavar="N",
+                    help="samples (default 10000; 1e5 is accepted)")
     sp.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the design (default 0)")
     sp.add_argument("--sampling", default="random", choices=("random", "lhs", "sobol"),
                     help="independent samples, Latin hypercube, or scrambled Sobol points")
@@ -68,6 +70,44 @@ def add_parser(subparsers, common_parents):
     sp.add_argument("-o", "--output", metavar="FIG", help="figure: abscissa histogram and the two "
                     "most influential parameters (.png, .svg, .pdf)")
     return sp
+
+
+def _count(text: str) -> int:
+    """-n: an integer, also written as 1e5 (argparse reports a ValueError as one line)."""
+    try:
+        return int(text)
+    except ValueError:
+        v = float(text)             # ValueError for text that is no number at all
+        if not v.is_integer():
+            raise ValueError(text) from None
+        return int(v)
+
+
+_count.__name__ = "integer"     # argparse: "argument -n: invalid integer value: '2.5'"
+
+
+def _check_paths(args):
+    """-o, --json and --checkpoint: usable, and three different places (one output never
+    replaces another, a checkpoint directory never takes a figure's name)."""
+    if args.output:
+        check_figure_path(args.output)
+    if args.json:
+        check_writable(args.json, "--json")
+    if args.samples and not args.json:
+        raise CLIError("--samples needs --json FILE (the samples are written there)")
+    if args.samples and args.n > MAX_JSON_SAMPLES:
+        raise CLIError(f"--samples: at most {MAX_JSON_SAMPLES} samples in JSON, got -n {args.n} "
+                       "(use --checkpoint DIR: its chunk-*.npz files hold every sample)")
+    given = [(opt, p) for opt, p in (("-o", args.output), ("--json", args.json),
+                                    ("--checkpoint", args.checkpoint)) if p]
+    seen = {}
+    for opt, p in given:
+        real = os.path.realpath(p)
+        if real in seen:
+            raise CLIError(f"{opt} and {seen[real]} name the same path {p!r}; give two paths")
+        seen[real] = opt
+    if args.checkpoint and os.path.exists(args.checkpoint) and not os.path.isdir(args.checkpoint):
+        raise CLIError(f"--checkpoint: {args.checkpoint!r} is a file; give a directory path")
 
 
 def parse_dist(text: str, units: dict):
@@ -122,10 +162,7 @@ def _executor(args):
 def run(args) -> int:
     if not args.dist:
         raise CLIError("give at least one --dist NAME=KIND:A:B (e.g. --dist tau0=uniform:0.06:0.1)")
-    if args.output:
-        check_figure_path(args.output)
-    if args.json:
-        check_writable(args.json, "--json")
+    _check_paths(args)
     model = model_from_args(args)
     units = model_units(model)
     known = model_parameter_names(model)
@@ -138,7 +175,8 @@ def run(args) -> int:
             raise CLIError(f"--dist: {name!r} is given twice")
         dists[name] = dist
     executor, client = _executor(args)
-    progress = Progress("sweep", enabled=sys.stderr.isatty() and not args.quiet)
+    # a bar on a terminal, a line every 10 s in a log
+    progress = Progress("sweep", enabled=not args.quiet)
     try:
         res = monte_carlo(model, dists, args.n, seed=args.seed, sampling=args.sampling,
                           chunk_size=args.chunk_size, executor=executor,
@@ -178,6 +216,11 @@ def _report(args, model, res):
              f"{res.count_unstable} of {res.n_valid} valid samples unstable",
              f"certified: {int(res.certified.sum())}/{res.n}; methods: "
              + ", ".join(f"{k} {v}" for k, v in mc.items() if v)]
+    if res.n_uncertified:
+        pl, ph = res.probability_bounds
+        lines.append(f"UNCERTIFIED: {res.n_uncertified} samples have no proven verdict; the "
+                     f"fraction of unstable samples lies in [{fmt(pl, '.5g')}, {fmt(ph, '.5g')}] "
+                     "and the interval counts them either way")
     if res.n_valid < res.n:
         lines.append(f"REFUSED by the model: {res.n - res.n_valid} samples (first: "
                      f"{res.errors[0][1] if res.errors else '?'}); the probability is over the "

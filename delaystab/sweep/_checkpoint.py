@@ -60,8 +60,12 @@ class Checkpoint:
             if self.path.is_dir() and any(self.path.iterdir()):
                 raise ValueError(f"checkpoint {str(self.path)!r} is a non-empty directory without "
                                  f"{_META}; refusing to write into it")
-            self.path.mkdir(parents=True, exist_ok=True)
-            write_json(meta, self.fingerprint)
+            try:
+                self.path.mkdir(parents=True, exist_ok=True)
+                write_json(meta, self.fingerprint)
+            except OSError as exc:
+                raise ValueError(f"checkpoint {str(self.path)!r}: cannot create it "
+                                 f"({exc.strerror or exc})") from None
 
     def _file(self, c: int) -> Path:
         return self.path / f"chunk-{c:06d}.npz"

@@ -29,6 +29,13 @@ __all__ = ["SAMPLING", "check_distributions", "describe", "box", "reference_poin
 SAMPLING = ("random", "lhs", "sobol")
 MAX_SAMPLES = 100_000_000
 MAX_QMC_SAMPLES = 10_000_000     # LHS/Sobol designs are generated whole (n x d floats)
+MAX_SWEEP_BYTES = 2_000_000_000  # the per-sample arrays of a result, held in the parent
+
+
+def sample_bytes(d: int) -> int:
+    """Bytes per sample of a result with d parameters: d values, abscissa, root (complex),
+    n_unstable, on_axis, certified, method."""
+    return 8 * d + 8 + 16 + 8 + 3
 BOX_TAIL = 1e-3                  # unbounded marginals: the box is their [0.001, 0.999] quantiles
 
 
@@ -146,9 +153,14 @@ class Plan:
         return np.column_stack(cols) if cols else np.zeros((len(u), 0))
 
 
-def check_plan(n, seed, sampling, chunk_size):
-    """Checked (n, seed, sampling, chunk_size)."""
+def check_plan(n, seed, sampling, chunk_size, d=1):
+    """Checked (n, seed, sampling, chunk_size) for d parameters."""
     n = _checks.integer(n, "n", lo=1, hi=MAX_SAMPLES)
+    if n * sample_bytes(d) > MAX_SWEEP_BYTES:
+        raise ValueError(f"n must be <= {MAX_SWEEP_BYTES // sample_bytes(d)} for {d} "
+                         f"parameter(s) (the result holds {sample_bytes(d)} bytes per sample, "
+                         f"at most {MAX_SWEEP_BYTES / 1e9:g} GB), got {n}; run several sweeps "
+                         "with different seeds")
     seed = _checks.integer(seed, "seed", lo=0)
     sampling = _checks.choice(sampling, "sampling", SAMPLING)
     chunk_size = _checks.integer(chunk_size, "chunk_size", lo=1, hi=1_000_000)

@@ -124,7 +124,8 @@ def sweep(model_or_family, distributions, n, *, seed=0, executor=None, checkpoin
         ``{"B": scipy.stats.norm(1.4e9, 1.4e8), "tau0": scipy.stats.uniform(0.06, 0.04)}``;
         for a model the names are those of ``model.parameters`` (or its aliases).
     n : int
-        Number of samples, 1 .. 1e8.
+        Number of samples, 1 .. 1e8, and at most 2 GB of per-sample results
+        (``8 d + 35`` bytes per sample for d parameters: 33 million for d = 3).
     seed : int
         Seed of the design: the samples, and so the result, depend only on (seed, n, sampling,
         chunk_size), never on the executor or the number of workers.
@@ -192,24 +193,24 @@ def sweep(model_or_family, distributions, n, *, seed=0, executor=None, checkpoin
     if clash:
         raise ValueError(f"fixed and distributions both give {', '.join(map(repr, clash))}")
     _check_names(model, names, fixed)
-    n, seed, sampling, chunk_size = check_plan(n, seed, sampling, chunk_size)
+    n, seed, sampling, chunk_size = check_plan(n, seed, sampling, chunk_size, len(names))
     if executor is not None and not callable(getattr(executor, "submit", None)):
         raise TypeError(f"executor must be a concurrent.futures.Executor (with submit()), got "
                         f"{type(executor).__name__}")
     if progress is not None and not isinstance(progress, bool) and not callable(progress):
         raise TypeError(f"progress must be True, False, None or a callable, got {progress!r}")
 
+    ckpt = None
+    if checkpoint is not None:      # before any work: a bad path or another run's fails fast
+        ckpt = Checkpoint(checkpoint, _fingerprint(model, family, fixed, dists, n, seed, sampling,
+                                                   chunk_size))
     lo, hi = box(dists)
     refs = reference_roots(family, fixed, names, reference_points(dists), lo, hi)
     plan = Plan(n, len(names), seed, sampling, chunk_size)
-    ckpt = None
-    if checkpoint is not None:
-        ckpt = Checkpoint(checkpoint, _fingerprint(model, family, fixed, dists, n, seed, sampling,
-                                                   chunk_size))
     arrays = {"abscissa": np.full(n, np.nan), "root": np.full(n, np.nan + 0j),
               "n_unstable": np.full(n, -1, dtype=np.int64), "on_axis": np.zeros(n, bool),
               "certified": np.zeros(n, bool), "method": np.zeros(n, dtype=np.int8)}
-    params = np.empty((n, len(names)))
+    params = np.empty((n, len(names)), order="F")   # columns are the result's arrays (no copy)
     errors: list = []
     bar = _Progress(progress, n)
     todo = []
@@ -246,7 +247,7 @@ def sweep(model_or_family, distributions, n, *, seed=0, executor=None, checkpoin
         _run_on(executor, todo, task, finish)
     errors.sort()
     result = SweepResult(
-        names=names, parameters={k: params[:, j].copy() for j, k in enumerate(names)},
+        names=names, parameters={k: params[:, j] for j, k in enumerate(names)},
         errors=errors[:20], distributions={k: describe(v) for k, v in dists.items()},
         box={k: (float(lo[j]), float(hi[j])) for j, k in enumerate(names)}, seed=seed,
         sampling=sampling, model=getattr(model, "name", None), fixed=fixed,

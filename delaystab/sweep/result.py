@@ -36,6 +36,13 @@ def binomial_interval(k: int, n: int, level: float = 0.95, method: str = "cloppe
     ------
     ValueError
         k outside [0, n], level outside (0, 1), or an unknown method.
+
+    Examples
+    --------
+    >>> from delaystab.sweep import binomial_interval
+    >>> lo, hi = binomial_interval(0, 1000)       # no unstable sample in 1000
+    >>> lo, round(hi, 5)                          # 1 - 0.025 ** (1 / 1000)
+    (0.0, 0.00368)
     """
     if not (0 <= k <= n):
         raise ValueError(f"k must be in [0, n], got k={k}, n={n}")
@@ -167,9 +174,33 @@ class SweepResult:
         return int(np.count_nonzero(self.unstable))
 
     @property
+    def uncertified(self) -> np.ndarray:
+        """Valid samples whose verdict is not proven (e.g. ``spectrum`` could not certify its
+        listing): their ``unstable`` is a best guess."""
+        return ~self.failed & ~self.certified
+
+    @property
+    def n_uncertified(self) -> int:
+        """Number of valid samples without a proven verdict."""
+        return int(np.count_nonzero(self.uncertified))
+
+    @property
     def probability_unstable(self) -> float:
-        """Fraction of the valid samples that are not stable (the Monte Carlo estimate)."""
+        """Fraction of the valid samples that are not stable (the Monte Carlo estimate).
+
+        Uncertified samples count with their unproven verdict here; ``probability_bounds`` and
+        ``confidence_interval`` count them either way.
+        """
         return self.count_unstable / self.n_valid if self.n_valid else math.nan
+
+    @property
+    def probability_bounds(self) -> tuple:
+        """(lowest, highest) fraction of unstable samples over every verdict of the uncertified
+        samples: equal to ``probability_unstable`` twice when every sample is certified."""
+        if not self.n_valid:
+            return (math.nan, math.nan)
+        k = int(np.count_nonzero(self.unstable & self.certified))
+        return (k / self.n_valid, (k + self.n_uncertified) / self.n_valid)
 
     @property
     def standard_error(self) -> float:
@@ -181,14 +212,17 @@ class SweepResult:
     def confidence_interval(self) -> tuple:
         """95 % Clopper-Pearson (exact binomial) interval of the probability of instability.
 
-        It assumes independent samples (``sampling='random'``); Latin hypercube designs have at
-        most the variance of independent sampling asymptotically, so it is conservative there;
-        for Sobol points it is a guide only.
+        Uncertified samples are counted as stable for the lower end and as unstable for the upper
+        end, so an unproven verdict never narrows the interval.  It assumes independent samples
+        (``sampling='random'``); Latin hypercube designs have at most the variance of independent
+        sampling asymptotically, so it is conservative there; for Sobol points it is a guide
+        only.
         """
         return self.interval()
 
     def interval(self, level: float = 0.95, method: str = "clopper-pearson") -> tuple:
-        """Confidence interval of the probability of instability.
+        """Confidence interval of the probability of instability (uncertified samples counted
+        as stable for the lower end, as unstable for the upper end).
 
         Parameters
         ----------
@@ -200,7 +234,12 @@ class SweepResult:
         -------
         (float, float)
         """
-        return binomial_interval(self.count_unstable, self.n_valid, level, method)
+        u = self.n_uncertified
+        if u == 0:
+            return binomial_interval(self.count_unstable, self.n_valid, level, method)
+        k = int(np.count_nonzero(self.unstable & self.certified))
+        return (binomial_interval(k, self.n_valid, level, method)[0],
+                binomial_interval(k + u, self.n_valid, level, method)[1])
 
     @property
     def worst(self) -> dict:
@@ -260,6 +299,8 @@ class SweepResult:
                 "confidence_interval": [lo, hi], "interval_method": "clopper-pearson",
                 "confidence_level": 0.95,
                 "n_certified": int(np.count_nonzero(self.certified)),
+                "n_uncertified": self.n_uncertified,
+                "probability_bounds": list(self.probability_bounds),
                 "methods": self.method_counts, "worst": self.worst, "influence": self.influence,
                 "distributions": self.distributions, "box": self.box, "seed": self.seed,
                 "sampling": self.sampling, "fixed": self.fixed, "settings": self.settings,

@@ -56,6 +56,16 @@ class WorstCase:
         ``iterations``, ``success``, ``message``.
     sample_abscissa : float
         The worst sampled abscissa (the best start).
+
+    Examples
+    --------
+    >>> import scipy.stats as st
+    >>> import delaystab as ds
+    >>> from delaystab.sweep import sweep, worst_case
+    >>> m = ds.models.get("ehs-primary")
+    >>> w = worst_case(m, sweep(m, {"tau0": st.uniform(0.05, 0.07)}, 200), n_starts=1)
+    >>> w.certified, w.stable, w.abscissa >= w.sample_abscissa
+    (True, False, True)
     """
 
     parameters: dict
@@ -234,6 +244,15 @@ class DelaySensitivity:
     method : str
         How ``critical_delay`` found it (``'closed form'`` or ``'continuation'``).
     message : str
+        Why ``value`` is None, else empty.
+
+    Examples
+    --------
+    >>> import delaystab as ds
+    >>> from delaystab.sweep import critical_delay_sensitivity
+    >>> r = critical_delay_sensitivity(ds.models.get("ehs-primary"), names=["k"])
+    >>> r.method, r.certified, round(r.omega, 4)       # the pair crosses at s = i k (Prop. 2)
+    ('closed form', True, 17.8076)
     """
 
     delay: str

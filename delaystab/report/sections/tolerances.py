@@ -77,13 +77,22 @@ def build(sec, ctx):
              ("worst sample: abscissa", f"{fnum(w['abscissa'], 5)} 1/s"),
              ("worst sample: parameters",
               ", ".join(f"{k} = {fnum(v, 5)}" for k, v in w["parameters"].items()))]
+    if res.n_uncertified:
+        pl, ph = res.probability_bounds
+        items.append(("uncertified samples", f"{res.n_uncertified}: no proven verdict; the "
+                      f"fraction of unstable samples lies in [{fnum(pl, 4)}, {fnum(ph, 4)}] and "
+                      "the interval counts them either way"))
     if res.n_valid < res.n:
         items.append(("refused by the model", f"{res.n - res.n_valid} samples"))
     sec.add(KeyValues(items, caption="Monte Carlo result."))
     verdict = ("No sampled combination is unstable" if res.count_unstable == 0 else
                f"{res.count_unstable} sampled combinations are unstable")
     sec.add(Paragraph(f"{verdict}: the probability of instability over these tolerances is at "
-                      f"most {fnum(hi, 3)} with 95 % confidence.",
+                      f"most {fnum(hi, 3)} with 95 % confidence."
+                      + (" With every sample stable, the largest abscissa marks the slowest "
+                         "decay, not the nearest approach to instability: the distance to the "
+                         "stability limit is the critical delay and its sensitivities below."
+                         if res.count_unstable == 0 else ""),
                       style="verdict-ok" if res.count_unstable == 0 else "verdict-bad"))
     sens_rows = _sensitivities(ctx, res, dists, sec)
     sec.add(Table(["parameter", "influence on the abscissa (Spearman)",
