@@ -1,14 +1,15 @@
 """Benchmark: ``ds.sweep`` of the 5-state EHS over tolerances against a per-sample ``ds.spectrum``
 loop, in one run.
 
-The sweep: ``models.get("ehs", preset="bare")`` with B uniform +-10 % around its nominal value, tau0 ~ U(60, 100) ms
-(the critical delay 83.46 ms lies inside), tauSV ~ U(3, 7) ms; N samples (default 100 000), in a
+The sweep: ``models.get("ehs", preset="bare")`` (``--preset aileron`` or ``seal`` for the others)
+with B uniform +-10 % around its nominal value, tau0 ~ U(60, 100) ms (the bare rod's critical delay
+83.46 ms lies inside), tauSV ~ U(3, 7) ms; N samples (default 100 000), in a
 subprocess whose time and peak memory (ru_maxrss) are reported.  The baseline: ``ds.spectrum`` (the
 certified default) of a random subset of the same samples, one call per sample, single-threaded
 BLAS, in this process.  On that subset the sweep's abscissas must equal the spectrum's to 1e-8
 and the unstable counts exactly; the speed ratio is per sample.
 
-    python benchmarks/sweep.py [--n 100000] [--baseline 100] [--jobs 1] [--quick]
+    python benchmarks/sweep.py [--n 100000] [--baseline 100] [--jobs 1] [--preset bare] [--quick]
 """
 from __future__ import annotations
 
@@ -26,8 +27,8 @@ import concurrent.futures as cf
 import scipy.stats as st
 import delaystab as ds
 from delaystab.sweep import sweep
-n, jobs, seed = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
-m = ds.models.get("ehs", preset="bare")
+n, jobs, seed, preset = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[5]
+m = ds.models.get("ehs", preset=preset)
 B = m.parameters["B"]
 dists = {"B": st.uniform(0.9 * B, 0.2 * B), "tau0": st.uniform(0.06, 0.04),
          "tauSV": st.uniform(0.003, 0.004)}
@@ -60,14 +61,16 @@ def main():
     ap.add_argument("--baseline", type=int, default=100, help="samples timed with ds.spectrum")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--preset", default="bare", help="preset of the EHS (default bare: the "
+                    "issue's numbers; aileron, seal)")
     ap.add_argument("--quick", action="store_true", help="n = 10 000, 40 baseline samples")
     a = ap.parse_args()
     if a.quick:
         a.n, a.baseline = 10_000, 40
-    print(f"sweep of the EHS: n = {a.n}, jobs = {a.jobs}; baseline: ds.spectrum on "
-          f"{a.baseline} of the samples", flush=True)
+    print(f"sweep of the EHS (preset {a.preset}): n = {a.n}, jobs = {a.jobs}; baseline: "
+          f"ds.spectrum on {a.baseline} of the samples", flush=True)
     out = subprocess.run([sys.executable, "-c", CHILD, str(a.n), str(a.jobs), str(a.seed),
-                          str(a.baseline)], capture_output=True, text=True)
+                          str(a.baseline), a.preset], capture_output=True, text=True)
     if out.returncode:
         sys.exit(f"the sweep subprocess failed:\n{out.stderr}")
     res = json.loads(out.stdout.strip().splitlines()[-1])
@@ -81,7 +84,7 @@ def main():
 
     import delaystab as ds
     from delaystab._linalg import blas_single
-    m = ds.models.get("ehs", preset="bare")
+    m = ds.models.get("ehs", preset=a.preset)
     sub = res["subset"]
     names = list(sub["params"])
     pts = [{k: sub["params"][k][i] for k in names} for i in range(len(sub["index"]))]

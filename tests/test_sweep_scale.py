@@ -164,3 +164,32 @@ def test_progress_callback_counts_samples():
     seen = []
     sweep(PRIMARY, DISTS, 250, chunk_size=100, progress=lambda d, t: seen.append((d, t)))
     assert seen == [(100, 250), (200, 250), (250, 250)]
+
+
+class _DiesAt:
+    """A family whose worker process dies (os._exit, no exception, no cleanup) when it meets one
+    given sample: a killed worker, as an out-of-memory kill or a lost node would leave it."""
+
+    def __init__(self, tau0):
+        self.tau0 = tau0
+
+    def __call__(self, **kw):
+        if kw.get("tau0") == self.tau0 and os.getpid() != _PARENT:
+            os._exit(3)
+        return PRIMARY.linear_dde(**kw)
+
+
+_PARENT = os.getpid()
+
+
+def test_checkpoint_resumes_after_a_worker_dies(local, tmp_path):
+    ck = tmp_path / "run"
+    fam = _DiesAt(float(local.parameters["tau0"][350]))       # a sample of chunk 3 of 6
+    with cf.ProcessPoolExecutor(1) as ex, pytest.raises(cf.process.BrokenProcessPool):
+        sweep(fam, DISTS, 600, seed=5, chunk_size=100, checkpoint=ck, executor=ex)
+    saved = sorted(p.name for p in ck.glob("chunk-*.npz"))
+    assert saved[:3] == ["chunk-000000.npz", "chunk-000001.npz", "chunk-000002.npz"]
+    assert "chunk-000003.npz" not in saved
+    r = sweep(_DiesAt(None), DISTS, 600, seed=5, chunk_size=100, checkpoint=ck)   # same family
+    assert r.settings["resumed_chunks"] == len(saved)
+    _same(local, r)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import os
 
+from ..models import HydraulicModel
 from ..sweep import sweep as monte_carlo
 from .._deps import require
 from ._common import (MODEL_HELP, CLIError, Progress, add_command, check_figure_path, check_writable,
@@ -231,6 +232,10 @@ def _report(args, model, res):
     if len(res.names) > 1:
         lines.append("influence on the abscissa (Spearman): "
                      + ", ".join(f"{k} {v:+.3f}" for k, v in res.influence.items()))
+    if args.form is None and isinstance(model, HydraulicModel):
+        lines.append("abscissa: of every mode, the mean-pressure (leakage) mode included, which "
+                     "the rod position does not see; --form reduced gives the position loop's "
+                     "(the same verdicts)")
     if res.settings.get("resumed_chunks"):
         lines.append(f"resumed {res.settings['resumed_chunks']} chunks from {args.checkpoint}")
     say(args, *lines)

@@ -273,15 +273,21 @@ def _run_on(executor, todo, task, finish):
                 c = queue.pop()
                 pending[executor.submit(evaluate_points, *task(c))] = c
             done, _ = cf.wait(list(pending), return_when=cf.FIRST_COMPLETED)
-            for f in done:
+            failed = None
+            # every finished chunk is kept (checkpointed) before a failed one in the same batch
+            # is raised: a dead worker breaks all pending futures at once
+            for f in sorted(done, key=pending.get):
                 c = pending.pop(f)
-                try:
-                    out = f.result()
-                except BaseException as exc:
-                    if hasattr(exc, "add_note"):
-                        exc.add_note(f"delaystab.sweep: raised in chunk {c}")
-                    raise
-                finish(c, out)
+                exc = f.exception() if not f.cancelled() else cf.CancelledError()
+                if exc is None:
+                    finish(c, f.result())
+                elif failed is None:
+                    failed = (c, exc)
+            if failed is not None:
+                c, exc = failed
+                if hasattr(exc, "add_note"):
+                    exc.add_note(f"delaystab.sweep: raised in chunk {c}")
+                raise exc
     except BaseException:
         for f in pending:
             f.cancel()
