@@ -104,6 +104,26 @@ def main():
           f"{'PASS' if ratio >= 20 and da <= 1e-8 and cnt else 'FAIL'}")
     print(f"projected ds.spectrum loop for n = {a.n}: {base * a.n / 60:.1f} min vs sweep "
           f"{res['seconds'] / 60:.1f} min")
+    p = exact_probability(m)
+    se = (p * (1 - p) / a.n) ** 0.5
+    print(f"P(unstable) from the critical delay, E[(0.1 - tau_c(B, tauSV)) / 0.04] by 6 x 6 "
+          f"Gauss-Legendre: {p:.5f}; the sweep is {(res['p'] - p) / se:+.2f} sigma off, its "
+          f"interval {'covers' if res['ci'][0] <= p <= res['ci'][1] else 'MISSES'} it")
+
+
+def exact_probability(m, ng=6):
+    """P(tau0 > tau_c(B, tauSV)) for the benchmark's distributions (tau0 independent of B and
+    tauSV, tau_c from ds.critical_delay), by Gauss-Legendre over the (B, tauSV) box."""
+    import delaystab as ds
+    x, w = np.polynomial.legendre.leggauss(ng)
+    B0, p = m.parameters["B"], 0.0
+    for xb, wb in zip(x, w):
+        for xt, wt in zip(x, w):
+            cd = ds.critical_delay(m, "tau0", lo=0.0, hi=0.2,
+                                   fixed={"B": B0 * (1 + 0.1 * xb), "tauSV": 0.005 + 0.002 * xt})
+            tc = np.inf if cd.value is None else cd.value
+            p += wb * wt / 4 * (0.1 - min(max(tc, 0.06), 0.1)) / 0.04
+    return p
 
 
 if __name__ == "__main__":

@@ -55,14 +55,43 @@ def test_primary_abscissa_is_lambert_w(primary_sweep):
     assert w["parameters"]["tau0"] == pytest.approx(r.parameters["tau0"].max())
 
 
-def test_ehs_abscissas_equal_spectrum():
-    m = ds.models.get("ehs", preset="bare")
-    B = m.parameters["B"]
-    dists = {"B": st.uniform(0.9 * B, 0.2 * B), "tau0": st.uniform(0.06, 0.04),
-             "tauSV": st.uniform(0.003, 0.004)}
-    r = sweep(m, dists, 400, seed=3, chunk_size=200)
+EHS = ds.models.get("ehs", preset="bare")
+EHS_DISTS = {"B": st.uniform(0.9 * EHS.parameters["B"], 0.2 * EHS.parameters["B"]),
+             "tau0": st.uniform(0.06, 0.04), "tauSV": st.uniform(0.003, 0.004)}
+
+
+@pytest.fixture(scope="module")
+def ehs_sweep():
+    return sweep(EHS, EHS_DISTS, 400, seed=3, chunk_size=200)
+
+
+def _tau_c(B, tauSV):
+    # the critical loop delay from the exact crossing structure (charts.critical_delay)
+    return ds.critical_delay(EHS, "tau0", lo=0.0, hi=0.2, fixed={"B": B, "tauSV": tauSV}).value
+
+
+def test_ehs_probability_is_the_critical_delay_integral(ehs_sweep):
+    # P(unstable) = E[(0.1 - tau_c(B, tauSV)) / 0.04] over B, tauSV uniform (tau0 independent),
+    # by 4 x 4 Gauss-Legendre (tau_c is smooth: 4 and 6 points agree to 1e-12); per sample the
+    # verdict is tau0 > tau_c(B, tauSV)
+    x, w = np.polynomial.legendre.leggauss(4)
+    B0 = EHS.parameters["B"]
+    p = sum(wb * wt / 4 * (0.1 - min(max(_tau_c(B0 * (1 + 0.1 * xb), 0.005 + 0.002 * xt),
+                                         0.06), 0.1)) / 0.04
+            for xb, wb in zip(x, w) for xt, wt in zip(x, w))
+    assert abs(p - 0.41304) < 1e-5
+    r = ehs_sweep
+    assert abs(r.probability_unstable - p) <= 4 * math.sqrt(p * (1 - p) / r.n)
+    lo, hi = r.confidence_interval
+    assert lo <= p <= hi
+    for i in range(0, 400, 23):
+        tc = _tau_c(float(r.parameters["B"][i]), float(r.parameters["tauSV"][i]))
+        assert r.unstable[i] == (r.parameters["tau0"][i] > tc)
+
+
+def test_ehs_abscissas_equal_spectrum(ehs_sweep):
+    m, dists, r = EHS, EHS_DISTS, ehs_sweep
     assert r.certified.all()
-    assert 0.2 < r.probability_unstable < 0.8
     for i in range(0, 400, 37):
         sp = ds.spectrum(m.linear_dde(**{k: float(r.parameters[k][i]) for k in dists}))
         assert abs(sp.abscissa - r.abscissa[i]) <= 1e-8

@@ -59,13 +59,14 @@ class WorstCase:
 
     Examples
     --------
-    >>> import scipy.stats as st
-    >>> import delaystab as ds
+    >>> from scipy.stats import uniform
+    >>> from delaystab import models
     >>> from delaystab.sweep import sweep, worst_case
-    >>> m = ds.models.get("ehs-primary")
-    >>> w = worst_case(m, sweep(m, {"tau0": st.uniform(0.05, 0.07)}, 200), n_starts=1)
-    >>> w.certified, w.stable, w.abscissa >= w.sample_abscissa
-    (True, False, True)
+    >>> primary = models.get("ehs-primary")
+    >>> r = sweep(primary, {"k": uniform(16, 4), "tau0": uniform(0.05, 0.07)}, 300, seed=2)
+    >>> w = worst_case(primary, r, n_starts=1)
+    >>> w.box["k"], w.certified, w.stable, w.abscissa >= w.sample_abscissa
+    ((16.0, 20.0), True, False, True)
     """
 
     parameters: dict
