@@ -61,10 +61,12 @@ def test_primary_on_the_limit_low_resolution(close_figures):
 def test_primary_full_resolution_sensitivity_and_worst_case(close_figures):
     sec = _build(ds.models.get("ehs-primary"), "full")
     text = _text(sec)
-    # tau_c = pi / (2 k) at the operating point, elasticity of k exactly -1 (Prop. 2)
-    tc = _num(re.search(r"τc = (\S+) s", text).group(1))
-    assert tc == pytest.approx(math.pi / (2 * K), rel=1e-5)
+    # stable from 0 up to tau_c = pi / (2 k) (Prop. 2), elasticity of k exactly -1
+    tc = _num(re.search(r"loses stability when τ0 reaches (\S+) ms", text).group(1))
+    assert tc == pytest.approx(1e3 * math.pi / (2 * K), rel=1e-4)
+    assert "unstable also below" not in text
     table = next(b for b in sec.blocks if isinstance(b, Table) and "elasticity" in b.columns[2])
+    assert len(table.columns) == 3              # no lower end of the window
     el = {row[0]: row[2] for row in table.rows}
     assert _num(el["k"]) == pytest.approx(-1.0, abs=1e-4)
     assert el["tau0"] == "–"
@@ -81,3 +83,27 @@ def test_primary_full_resolution_sensitivity_and_worst_case(close_figures):
     vals = dict(re.findall(r"(\w+) = ([^,]+)", m.group(2)))
     assert _num(vals["k"]) == pytest.approx(kk[i], rel=1e-4)
     assert _num(vals["tau0"]) == pytest.approx(tt[i], rel=1e-4)
+
+
+def _lower_end(model, **at):
+    cd = ds.critical_delay(model, "tau0", lo=0.0, hi=0.1, fixed={"form": "reduced", **at})
+    return [c["tau"] for c in cd.crossings if c["direction"] == -1 and c["tau"] < 0.01][-1]
+
+
+def test_aileron_window_with_a_lower_end(close_figures, monkeypatch):
+    # the loaded aileron is stable only for tau0 in [8.641, 42.55] ms: the tolerance band
+    # [8, 12] ms contains the lower end, and the table gives the elasticities of both ends; truth:
+    # the closed-form crossing list of charts.critical_delay, differenced in k
+    monkeypatch.setitem(tolerances.SAMPLES, "full", 128)     # the window, not the sampling
+    m = ds.models.get("ehs", preset="aileron")
+    sec = _build(m, "full")
+    text = _text(sec)
+    assert "unstable also below τ0 = 8.641 ms" in text and "contains the lower end" in text
+    table = next(b for b in sec.blocks if isinstance(b, Table) and "elasticity" in b.columns[2])
+    assert "lower end" in table.columns[3]
+    k, h = m.parameters["k"], 1e-3 * m.parameters["k"]
+    fd = (_lower_end(m, k=k + h) - _lower_end(m, k=k - h)) / (2 * h)
+    el = {row[0]: row[3] for row in table.rows}
+    assert _num(el["k"]) == pytest.approx(fd * k / _lower_end(m), rel=1e-3)
+    items = _items(sec)
+    assert int(re.match(r"\S+ \((\d+) of", items["P(unstable)"]).group(1)) > 0

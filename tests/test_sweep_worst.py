@@ -74,3 +74,36 @@ def test_sensitivity_stable_range_and_bad_arguments():
         critical_delay_sensitivity(lambda tau0: ds.LinearDDE([[0.0]], [(tau0, [[-1.0]])]))
     with pytest.raises(ValueError, match="hi"):
         critical_delay_sensitivity(PRIMARY, lo=0.1, hi=0.05)
+
+
+def _lower_end(model, **at):
+    # the lower end of the stable window around the nominal delay, from the closed-form
+    # crossing list of charts.critical_delay: the last crossing back into the left half-plane
+    cd = ds.critical_delay(model, "tau0", lo=0.0, hi=0.1, fixed={"form": "reduced", **at})
+    assert cd.method == "closed form"
+    return [c for c in cd.crossings if c["direction"] == -1 and c["tau"] < 0.01][-1]
+
+
+def test_sensitivity_of_the_lower_window_end_aileron():
+    # the loaded aileron is unstable at tau0 = 0 and stable for tau0 in [8.641, 42.55] ms: the
+    # walk from 0 finds no critical delay; the lower end is differentiated as a given crossing
+    m = ds.models.get("ehs", preset="aileron")
+    assert critical_delay_sensitivity(m, names=[], fixed={"form": "reduced"}).value is None
+    c = _lower_end(m)
+    assert c["tau"] == pytest.approx(8.641e-3, abs=1e-6)
+    names = ["k", "tauSV", "m"]
+    r = critical_delay_sensitivity(m, names=names, fixed={"form": "reduced"},
+                                   crossing=(c["tau"] * (1 + 1e-4), c["omega"] * (1 - 1e-4)))
+    assert r.value == pytest.approx(c["tau"], rel=1e-12) and r.omega == pytest.approx(c["omega"])
+    assert r.direction == -1 and not r.certified and r.method == "given crossing"
+    p = m.parameters
+    for name in names:
+        h = 1e-3 * p[name]
+        fd = (_lower_end(m, **{name: p[name] + h})["tau"]
+              - _lower_end(m, **{name: p[name] - h})["tau"]) / (2 * h)
+        assert r.derivatives[name] == pytest.approx(fd, rel=1e-5), name
+    # the upper end from a walk started at the nominal delay: direction +1, certified
+    up = critical_delay_sensitivity(m, names=[], lo=p["tau0"], fixed={"form": "reduced"})
+    assert up.value == pytest.approx(42.55e-3, abs=1e-5) and up.direction == 1 and up.certified
+    with pytest.raises(ValueError, match="crossing: no crossing"):
+        critical_delay_sensitivity(m, names=[], fixed={"form": "reduced"}, crossing=(0.02, 50.0))

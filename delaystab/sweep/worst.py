@@ -227,7 +227,7 @@ class DelaySensitivity:
     value : float or None
         The smallest delay in (lo, hi] at which the loop loses stability (s), from
         :func:`delaystab.charts.critical_delay`; None when it is stable over the whole range (or
-        unstable at ``lo``, see ``message``).
+        unstable at ``lo``, see ``message``).  With ``crossing=`` given: that crossing's delay.
     omega : float
         Crossing frequency (rad/s; 0 for a real root crossing at s = 0).
     direction : int or None
@@ -243,7 +243,8 @@ class DelaySensitivity:
         ``critical_delay``'s certificate: the counts at ``lo`` (0), just below (0) and just above
         the critical delay (> 0) are proven.
     method : str
-        How ``critical_delay`` found it (``'closed form'`` or ``'continuation'``).
+        How ``critical_delay`` found it (``'closed form'`` or ``'continuation'``), or
+        ``'given crossing'``.
     message : str
         Why ``value`` is None, else empty.
 
@@ -309,8 +310,45 @@ def _char(family, fixed, kw, s):
     return complex(family(**{**fixed, **kw}).characteristic_function(s))
 
 
+def _polish_crossing(family, fixed, point, delay, tau, omega, rel_step):
+    """Newton on (Re, Im) det Delta(i omega; tau) = 0 in (omega, tau) from a given crossing."""
+    for _ in range(12):
+        J, F = _jacobian(family, fixed, point, delay, tau, omega, rel_step * 0.1)
+        d_omega, d_tau = np.linalg.solve(J, -np.array([F.real, F.imag]))
+        omega, tau = omega + d_omega, tau + d_tau
+        if abs(d_tau) <= 1e-13 * abs(tau) and abs(d_omega) <= 1e-13 * max(abs(omega), 1.0):
+            return float(tau), float(omega), True
+    return float(tau), float(omega), False
+
+
+def _derivatives(family, fixed, point, delay, tau, omega, names, rel_step):
+    """d tau / d p at a crossing (tau, omega) by the implicit function theorem on (Re, Im)
+    det Delta(i omega; tau, p) = 0, and sign Re d lambda / d tau there."""
+    base = {**point, delay: tau}
+    s = 1j * omega
+    J, _ = _jacobian(family, fixed, point, delay, tau, omega, rel_step)
+    F_t = complex(J[0, 1], J[1, 1])
+    F_s = complex(J[0, 0], J[1, 0]) / 1j            # dF/ds = (dF/d omega) / i on the axis
+    direction = int(np.sign((-F_t / F_s).real)) if F_s != 0 else None
+    derivs = {}
+    for k in names:
+        h = rel_step * max(abs(point[k]), 1e-300) if point[k] != 0 else rel_step
+        try:
+            F_p = (_char(family, fixed, {**base, k: point[k] + h}, s)
+                   - _char(family, fixed, {**base, k: point[k] - h}, s)) / (2 * h)
+        except ValueError:   # outside the parameter's range on one side: one-sided
+            F_p = (_char(family, fixed, {**base, k: point[k] + h}, s)
+                   - _char(family, fixed, base, s)) / h
+        if omega == 0.0:      # real crossing: one real equation in tau
+            derivs[k] = -F_p.real / F_t.real
+        else:
+            derivs[k] = float(np.linalg.solve(J, -np.array([F_p.real, F_p.imag]))[1])
+    return derivs, direction
+
+
 def critical_delay_sensitivity(model_or_family, at=None, *, delay: str = "tau0", names=None,
-                               lo: float = 0.0, hi=None, fixed=None, rel_step: float = 1e-6):
+                               lo: float = 0.0, hi=None, fixed=None, rel_step: float = 1e-6,
+                               crossing=None):
     r"""The critical delay at a parameter point and d tau_c / d p for each parameter p.
 
     Parameters
@@ -329,6 +367,13 @@ def critical_delay_sensitivity(model_or_family, at=None, *, delay: str = "tau0",
         Non-swept keyword arguments of the family (e.g. ``{"form": "reduced"}``).
     rel_step : float
         Relative step of the central differences of det Delta in each parameter.
+    crossing : (float, float), optional
+        ``(tau, omega)`` of a crossing to differentiate instead of searching for the first loss
+        of stability above ``lo``: e.g. the lower end of a stable window of the delay, where a
+        root pair returns to the left half-plane as the delay grows (``direction`` -1).  It is
+        polished by Newton on the crossing equations (it must stay within 1 % of the given
+        delay); the result is not certified here
+        (``certified`` False, ``method`` ``'given crossing'``).
 
     Returns
     -------
@@ -370,31 +415,28 @@ def critical_delay_sensitivity(model_or_family, at=None, *, delay: str = "tau0",
         if k not in point:
             raise ValueError(f"names: {k!r} is not a numeric parameter of the point "
                              f"({', '.join(point)})")
-    cd = critical_delay(model if model is not None else family, delay, lo=lo, hi=hi,
-                        fixed={**point, **fixed}, certify=True)
-    value = cd.value
-    omega = float(cd.omega) if cd.omega is not None else math.nan
+    if crossing is not None:
+        tau_x = _checks.positive(crossing[0], "crossing[0] (tau)")
+        omega_x = _checks.nonnegative(crossing[1], "crossing[1] (omega)")
+        value, omega, ok = _polish_crossing(family, fixed, point, delay, tau_x, omega_x, rel_step)
+        if not (ok and abs(value - tau_x) <= 1e-2 * tau_x and omega >= 0):
+            raise ValueError(f"crossing: no crossing of the imaginary axis within 1 % of tau = "
+                             f"{tau_x:g}, omega = {omega_x:g} (Newton went to tau = {value:g}, "
+                             f"omega = {omega:g})")
+        certified, method, message, direction = False, "given crossing", "", None
+    else:
+        cd = critical_delay(model if model is not None else family, delay, lo=lo, hi=hi,
+                            fixed={**point, **fixed}, certify=True)
+        value = cd.value
+        omega = float(cd.omega) if cd.omega is not None else math.nan
+        certified, method, message, direction = (bool(cd.certified), cd.method, cd.message,
+                                                 cd.direction)
     derivs, elast = {}, {}
     if value is not None:
-        base = {**point, delay: value}
-        s = 1j * omega
-        J, _ = _jacobian(family, fixed, point, delay, value, omega, rel_step)
-        F_t = complex(J[0, 1], J[1, 1])
-        for k in names:
-            h = rel_step * max(abs(point[k]), 1e-300) if point[k] != 0 else rel_step
-            try:
-                F_p = (_char(family, fixed, {**base, k: point[k] + h}, s)
-                       - _char(family, fixed, {**base, k: point[k] - h}, s)) / (2 * h)
-            except ValueError:   # outside the parameter's range on one side: one-sided
-                F_p = (_char(family, fixed, {**base, k: point[k] + h}, s)
-                       - _char(family, fixed, base, s)) / h
-            if omega == 0.0:      # real crossing: one real equation in tau
-                dt = -F_p.real / F_t.real
-            else:
-                dt = float(np.linalg.solve(J, -np.array([F_p.real, F_p.imag]))[1])
-            derivs[k] = dt
-            elast[k] = dt * point[k] / value
-    return DelaySensitivity(delay=delay, value=value, omega=omega, direction=cd.direction,
+        derivs, sign = _derivatives(family, fixed, point, delay, value, omega, names, rel_step)
+        direction = sign if direction is None else direction
+        elast = {k: d * point[k] / value for k, d in derivs.items()}
+    return DelaySensitivity(delay=delay, value=value, omega=omega, direction=direction,
                             derivatives=derivs, elasticities=elast,
-                            parameters={**point, delay: tau_at}, certified=bool(cd.certified),
-                            method=cd.method, message=cd.message)
+                            parameters={**point, delay: tau_at}, certified=certified,
+                            method=method, message=message)

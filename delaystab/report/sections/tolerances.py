@@ -12,6 +12,7 @@ from ...sweep import critical_delay_sensitivity, sweep, worst_case
 from ..content import KeyValues, Paragraph, Table
 from .._format import fnum
 from ..context import NotApplicable
+from ..delaywindow import delay_window, window_text
 from ..figures import figure_block
 
 TITLE = "Tolerances: probability of instability"
@@ -26,7 +27,7 @@ TOLERANCES = (
     ("tau0", 0.20, "loop delay (sampling, computation, transmission)"),
     ("tau_f", 0.20, "friction delay"),
 )
-SAMPLES = {"low": 256, "full": 2048}
+SAMPLES = {"low": 256, "full": 1024}   # full: P = 0 reads "at most 0.0036" (95 %)
 
 
 def applies(ctx) -> bool:
@@ -94,13 +95,13 @@ def build(sec, ctx):
                          "stability limit is the critical delay and its sensitivities below."
                          if res.count_unstable == 0 else ""),
                       style="verdict-ok" if res.count_unstable == 0 else "verdict-bad"))
-    sens_rows = _sensitivities(ctx, res, dists, sec)
-    sec.add(Table(["parameter", "influence on the abscissa (Spearman)",
-                   "elasticity of the critical τ0"], sens_rows,
+    titles, sens_rows = _sensitivities(ctx, res, dists, sec)
+    sec.add(Table(["parameter", "influence on the abscissa (Spearman)"] + titles, sens_rows,
                   caption="Rank correlation of each parameter with the spectral abscissa over the "
-                          "samples, and (p/τc) dτc/dp at the operating point (implicit function "
-                          "theorem on the crossing equations; '–' where not computed).",
-                  align=["l", "r", "r"]))
+                          "samples, and (p/τ) dτ/dp of the stable window's ends at the operating "
+                          "point (implicit function theorem on the crossing equations; '–' where "
+                          "not computed).",
+                  align=["l", "r"] + ["r"] * len(titles)))
     sec.add(figure_block(res.plot(max_points=1500, rasterized=False),
                          "Left: histogram of the spectral abscissa in 1/s of the samples, stable "
                          "blue, unstable red. Right: the two parameters with the largest rank "
@@ -120,15 +121,33 @@ def _position_loop(ctx) -> dict:
 
 
 def _sensitivities(ctx, res, dists, sec):
-    elast = {}
+    """The stable window of tau0 at the operating point, the elasticities of its ends, the
+    worst case in the box (full resolution); the table rows."""
+    ends = {}
     if ctx.resolution == "full" and "tau0" in dists:
         names = [k for k in dists if k != "tau0"]
-        sens = critical_delay_sensitivity(ctx.model, names=names, fixed=res.fixed)
-        if sens.value is not None:
-            elast = sens.elasticities
-            sec.add(Paragraph(f"Critical loop delay at the operating point: τc = "
-                              f"{fnum(sens.value, 6)} s (crossing at ω = {fnum(sens.omega, 5)} "
-                              "rad/s); its elasticities are in the table below."))
+        win = delay_window(ctx.model, "tau0", fixed=res.fixed)
+        if win.stable_at_nominal and win.value is not None:
+            # the upper end: the first loss of stability above the nominal delay (certified)
+            ends["upper"] = critical_delay_sensitivity(ctx.model, names=names, fixed=res.fixed,
+                                                       lo=win.nominal)
+        if win.stable_at_nominal and win.lower is not None and win.lower_omega is not None:
+            # the lower end: where a root pair returns to the left half-plane as tau0 grows
+            ends["lower"] = critical_delay_sensitivity(ctx.model, names=names, fixed=res.fixed,
+                                                       crossing=(win.lower, win.lower_omega))
+        lo_t, hi_t = res.box["tau0"]
+        inside = [f"{label} end {fnum(1e3 * v, 4)} ms" for label, v in
+                  (("the lower", win.lower), ("the upper", win.value))
+                  if v is not None and win.stable_at_nominal and lo_t < v < hi_t]
+        sec.add(Paragraph(
+            "Stable window of τ0 at the operating point: " + window_text(win, "τ0") + "."
+            + (f" The tolerance band of τ0 [{fnum(1e3 * lo_t, 4)}, {fnum(1e3 * hi_t, 4)}] ms "
+               f"contains {' and '.join(inside)}: the window's ends move with the other "
+               "parameters, and the samples whose τ0 falls outside their own window are the "
+               "unstable ones."
+               if inside else "")
+            + (" The elasticities (p/τ) dτ/dp of the window's ends are in the table below."
+               if ends else "")))
         wc = worst_case(ctx.model, res, n_starts=2)
         sec.add(Paragraph(f"Worst case in the tolerance box (L-BFGS-B from the worst samples): "
                           f"abscissa {fnum(wc.abscissa, 5)} 1/s "
@@ -137,8 +156,13 @@ def _sensitivities(ctx, res, dists, sec):
                           + ", ".join(f"{k} = {fnum(v, 5)}" for k, v in wc.parameters.items())
                           + "."))
     elif ctx.resolution != "full":
-        sec.add(Paragraph("The worst-case search and the critical-delay sensitivities are "
-                          "computed at full resolution.", style="note"))
+        sec.add(Paragraph("The stable window of τ0, the sensitivities of its ends and the "
+                          "worst-case search are computed at full resolution.", style="note"))
     infl = res.influence
-    return [[k, fnum(infl.get(k, 0.0), 3), fnum(elast[k], 4) if k in elast else "–"]
-            for k in dists]
+    cols = [("upper", "elasticity of the critical τ0 (upper end)"),
+            ("lower", "elasticity of the lower end of the τ0 window")]
+    cols = [(key, title) for key, title in cols if key in ends] or cols[:1]
+    rows = [[k, fnum(infl.get(k, 0.0), 3)]
+            + [fnum(ends[key].elasticities[k], 4) if key in ends and k in ends[key].elasticities
+               else "–" for key, _ in cols] for k in dists]
+    return [title for _, title in cols], rows
