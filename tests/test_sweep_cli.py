@@ -123,3 +123,27 @@ def test_uncertified_samples_are_reported(capsys):
                  "tau0=0.05", "-n", "3"]) == 1
     out = capsys.readouterr().out
     assert "UNCERTIFIED: 3 samples" in out and "interval [0, 1]" in out
+
+
+def test_interrupt_keeps_the_checkpoint_and_says_so(tmp_path, monkeypatch, capsys):
+    import delaystab.cli.sweep as cli_sweep
+    real = cli_sweep.monte_carlo
+    calls = []
+
+    def stop_after_two(done, total):
+        calls.append(done)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli_sweep, "monte_carlo",
+                        lambda *a, **kw: real(*a, **{**kw, "progress": stop_after_two}))
+    ck = tmp_path / "ck"
+    argv = ["sweep", "ehs-primary", "--dist", "tau0=uniform:0.05:0.12", "-n", "400",
+            "--chunk-size", "100", "--checkpoint", str(ck)]
+    assert main(argv) == 130
+    err = capsys.readouterr().err
+    assert "kept in" in err and "the same command resumes" in err
+    assert len(list(ck.glob("chunk-*.npz"))) == 2
+    monkeypatch.setattr(cli_sweep, "monte_carlo", real)
+    assert main(argv) == 0
+    assert "resumed 2 chunks" in capsys.readouterr().out

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import os
+import sys
 
 from ..models import HydraulicModel
 from ..sweep import sweep as monte_carlo
@@ -178,6 +179,7 @@ def run(args) -> int:
     executor, client = _executor(args)
     # a bar on a terminal, a line every 10 s in a log
     progress = Progress("sweep", enabled=not args.quiet)
+    interrupted = False
     try:
         res = monte_carlo(model, dists, args.n, seed=args.seed, sampling=args.sampling,
                           chunk_size=args.chunk_size, executor=executor,
@@ -185,8 +187,14 @@ def run(args) -> int:
                           fixed={"form": args.form} if args.form else None)
     except (ValueError, TypeError) as exc:
         raise CLIError(f"sweep: {one_line(exc)}") from None
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
     finally:
         progress.close()
+        if interrupted and args.checkpoint:
+            print(f"delaystab sweep: the finished chunks are kept in {args.checkpoint!r}; the same "
+                  "command resumes there", file=sys.stderr)
         if client is not None:
             client.close()          # cancels what is still queued on the scheduler
         elif executor is not None:
