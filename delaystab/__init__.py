@@ -11,7 +11,7 @@ from .frequency import (DelayedLoop, DDELoop, margins, pade_margins, nyquist, bo
 from .charts import stability_chart, Chart, critical_delay, CriticalDelay
 from .simulate import simulate, simulate_batch, SimulationResult
 from .design import tune, TuneResult
-from .sweep import sweep, SweepResult
+from .sweep import sweep, SweepResult, worst_case, critical_delay_sensitivity, DelaySensitivity
 from . import design, models
 
 __version__ = "0.1.0"
@@ -23,5 +23,6 @@ __all__ = ["LinearDDE", "QuasiPolynomial", "NonlinearDDE",
            "PadeMargins", "NyquistResult", "BodeResult",
            "stability_chart", "Chart", "critical_delay", "CriticalDelay",
            "simulate", "simulate_batch", "SimulationResult",
-           "tune", "TuneResult", "sweep", "SweepResult",
+           "tune", "TuneResult", "sweep", "SweepResult", "worst_case", "critical_delay_sensitivity",
+           "DelaySensitivity",
            "design", "models"]

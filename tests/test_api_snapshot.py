@@ -15,7 +15,8 @@ TOP = ["BodeResult", "Chart", "DDELoop", "DelayedLoop", "LinearDDE", "Margins", 
        "Spectrum", "bode", "count_in_disk", "count_roots", "margins", "models", "nyquist",
        "pade_margins", "rightmost", "root_bound", "simulate", "simulate_batch", "spectrum",
        "stability_chart", "stable", "tune", "TuneResult", "design", "critical_delay",
-       "CriticalDelay", "sweep", "SweepResult"]
+       "CriticalDelay", "sweep", "SweepResult", "worst_case", "critical_delay_sensitivity",
+       "DelaySensitivity"]
 
 SUBMODULES = {
     "systems": ["LinearDDE", "NonlinearDDE", "QuasiPolynomial", "det_expansion", "as_dde"],
