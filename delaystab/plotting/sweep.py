@@ -44,8 +44,10 @@ def plot_sweep(result, *, bins: int = 60, figsize=(10.0, 4.0), max_points: int =
     lines = {}
     if a.size:
         edges = np.histogram_bin_edges(a, bins=bins)
-        h_s = ax0.hist(a[~uns], bins=edges, color=_STABLE, label="stable")
-        h_u = ax0.hist(a[uns], bins=edges, color=_UNSTABLE, label="unstable")
+        # one filled step outline per class (60 bars each would cost ~0.5 s in a report)
+        h_s = ax0.hist(a[~uns], bins=edges, color=_STABLE, label="stable", histtype="stepfilled")
+        h_u = ax0.hist(a[uns], bins=edges, color=_UNSTABLE, label="unstable",
+                       histtype="stepfilled")
         lines["histogram"] = (h_s[2], h_u[2])
     lines["axis"] = ax0.axvline(0.0, color="k", lw=0.8)
     lo, hi = result.confidence_interval
