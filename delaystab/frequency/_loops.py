@@ -27,9 +27,11 @@ come from a Neumann-series bound on Delta(s)^-1 evaluated in floating point (``c
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
 
 from .. import _checks
 from .._json import jsonable
+from .._linalg import balance_scaling
 from ..systems import LinearDDE, QuasiPolynomial
 from ._factored import Factored
 
@@ -311,8 +313,7 @@ class DelayedLoop(Loop):
             self.G = G
             self._ss = (A, B, C, float(D[0, 0]))
             poles = np.linalg.eigvals(A) if A.size else np.zeros(0)
-            zeros = np.asarray(G.zeros(), dtype=complex) if A.size else np.zeros(0)
-            self._fac = _factored_from_ss(A, B, C, float(D[0, 0]), poles, zeros)
+            self._fac = _factored_from_ss(A, B, C, float(D[0, 0]), poles)
             self._tf = None
             f = self._fac
             self._num = f.K * np.real(np.poly(f.zeros)) if len(f.zeros) else np.array([f.K])
@@ -563,8 +564,47 @@ def _coefficients(p, name) -> np.ndarray:
     return arr[nz[0]:] if nz.size else np.zeros(1)
 
 
-def _factored_from_ss(A, B, C, D, poles, zeros) -> Factored:
-    """K of the factored form of C (sI - A)^-1 B + D from three evaluations (poles, zeros given)."""
+def _zero_candidates(A, B, C, D) -> np.ndarray:
+    """Generalised eigenvalues of the Rosenbrock pencil [[A, B], [C, D]] - s [[I, 0], [0, 0]]
+    (SISO), by increasing modulus, exact infinities dropped.
+
+    The finite ones are the roots of det(sI - A) G(s), cancelled modes included.  The pencil is
+    balanced by a diagonal similarity first (it leaves G and the eigenvalues unchanged).  An
+    infinite eigenvalue of multiplicity k (relative degree k - 1) comes out of QZ as a finite
+    number of modulus ~ |pencil| / eps^(1/k): no threshold tells it from a large zero, so
+    ``_factored_from_ss`` decides how many of these are zeros.
+    """
+    n = A.shape[0]
+    L = np.block([[A, B], [C, np.array([[D]])]])
+    d = balance_scaling([L])
+    M = np.zeros_like(L)
+    M[:n, :n] = np.eye(n)
+    alpha, beta = scipy.linalg.eigvals(L / d[:, None] * d[None, :], M, homogeneous_eigvals=True)
+    ok = beta != 0
+    z = (alpha[ok] / beta[ok]).astype(complex)
+    z = z[np.isfinite(z)]
+    return z[np.argsort(np.abs(z), kind="stable")]
+
+
+def _conjugate_closed(z) -> bool:
+    if not len(z):
+        return True
+    tol = 1e-8 * (1.0 + np.abs(z))
+    return bool(np.all(np.min(np.abs(z[:, None] - np.conj(z)[None, :]), axis=1) <= tol))
+
+
+def _factored_from_ss(A, B, C, D, poles) -> Factored:
+    """The factored form K prod(s - z)/prod(s - p) of C (sI - A)^-1 B + D (poles given).
+
+    The zeros are the m smallest candidates of ``_zero_candidates`` for the smallest m (closed
+    under conjugation) whose K, fitted at three points of different modulus beyond every pole and
+    chosen zero, reproduces the directly evaluated G at all three to 1e-6.  A missing zero z makes
+    that K vary like (s - z) between the points (unless |z| > 1e6 times every other pole and zero,
+    where it does not change G in the band), so the smallest such m keeps every true zero and
+    drops the spurious ones: infinite eigenvalues perturbed by rounding (-6.9e18 for the loaded
+    aileron EHS with velocity feedback, whose entries span 1e-11 to 1e12; ``control``'s QZ
+    fallback keeps it as a zero).
+    """
     n = A.shape[0]
 
     def direct(s):
@@ -572,19 +612,27 @@ def _factored_from_ss(A, B, C, D, poles, zeros) -> Factored:
             return D + 0j
         return complex((C @ np.linalg.solve(s * np.eye(n) - A, B))[0, 0]) + D
 
-    q = np.concatenate([poles, zeros]) if n else np.zeros(0)
-    scale = 1.0 + (np.abs(q).max() if q.size else 0.0)
-    pts = [1j * 3.1 * scale + 0.7 * scale, 1j * 7.3 * scale + 1.3 * scale, 5.9 * scale]
-    Ks = np.array([direct(s0) * np.prod(s0 - poles) / np.prod(s0 - zeros) if n else direct(s0)
-                   for s0 in pts])
-    if np.all(Ks == 0):
-        raise ValueError("G is identically zero: a loop without gain has no margins")
-    K = np.median(Ks.real)
-    if np.max(np.abs(Ks - K)) > 1e-6 * abs(K):
-        raise ValueError("could not factor the state-space G (its transmission zeros do not "
-                         "reproduce the frequency response); pass a transfer function or a minimal "
-                         "realisation")
-    return Factored(K, zeros, poles)
+    if n == 0:
+        if D == 0:
+            raise ValueError("G is identically zero: a loop without gain has no margins")
+        return Factored(D, np.zeros(0), np.zeros(0))
+    cand = _zero_candidates(A, B, C, D)
+    for m in range(min(len(cand), n) + 1):
+        zeros = cand[:m]
+        if not _conjugate_closed(zeros):
+            continue
+        q = np.concatenate([poles, zeros])
+        scale = 1.0 + (np.abs(q).max() if q.size else 0.0)
+        pts = [1j * 3.1 * scale + 0.7 * scale, 1j * 7.3 * scale + 1.3 * scale, 5.9 * scale]
+        Ks = np.array([direct(s0) * np.prod(s0 - poles) / np.prod(s0 - zeros) for s0 in pts])
+        if np.all(Ks == 0):
+            raise ValueError("G is identically zero: a loop without gain has no margins")
+        K = np.median(Ks.real)
+        if np.max(np.abs(Ks - K)) <= 1e-6 * abs(K):
+            return Factored(K, zeros, poles)
+    raise ValueError("could not factor the state-space G (its transmission zeros do not "
+                     "reproduce the frequency response); pass a transfer function or a minimal "
+                     "realisation")
 
 
 def _companion(num, den):
