@@ -1,6 +1,9 @@
-"""Margins of the loaded EHS with velocity feedback, against truths computed here: the certified
-root count of the model's own linear_dde, a dense evaluation of L(i w) from the model's matrices (gain and phase
+"""Margins of the paper's models at their default presets (aileron; seal for ehs-two-delays) and of
+the loaded EHS with velocity feedback, against truths computed here: the certified root count of
+the model's own linear_dde, a dense evaluation of L(i w) from the model's matrices (gain and phase
 crossovers by brentq), and the model re-linearised at tau0 + DM (a root on the imaginary axis)."""
+import functools
+
 import numpy as np
 import pytest
 from scipy.optimize import brentq
@@ -8,6 +11,9 @@ from scipy.optimize import brentq
 import delaystab as ds
 from delaystab import models
 from delaystab.systems import LinearDDE
+
+UNSTABLE_AT_DEFAULT = {"mhs", "ehs-valve-delay"}
+
 
 def dense_response(model, **ov):
     """L(i w) from the model's matrices: C (iwI - A)^-1 B e^{-iw tau0}, or for a plant with internal
@@ -56,8 +62,36 @@ def delayed_closed_loop(model, extra, **ov):
     return LinearDDE(A0, list(delays) + [(extra, -np.outer(bu, c))])
 
 
+@functools.lru_cache(maxsize=None)
+def at_default(name):
+    m = models.get(name)
+    return m, ds.margins(m)
+
+
+@pytest.mark.parametrize("name", models.names())
+def test_verdict_equals_certified_count_at_the_default_preset(name):
+    model, mg = at_default(name)
+    cnt = ds.count_roots(model.linear_dde())
+    assert cnt.certified
+    assert mg.stable == (int(cnt) == 0) == (model.name not in UNSTABLE_AT_DEFAULT)
+    assert mg.Z == int(cnt)
+    if not mg.stable:
+        assert mg.dm == 0.0
+
+
+@pytest.mark.parametrize("name", [n for n in models.names() if n not in UNSTABLE_AT_DEFAULT])
+def test_delay_margin_puts_a_root_on_the_axis_at_the_default_preset(name):
+    model, mg = at_default(name)
+    assert mg.stable
+    dm, wdm = dense_delay_margin(dense_response(model))
+    assert abs(mg.dm - dm) <= 1e-9 * dm and abs(mg.wdm - wdm) <= 1e-9 * wdm
+    assert axis_root_error(delayed_closed_loop(model, mg.dm), mg.wdm) <= 1e-8
+    if model.name == "ehs":   # the aileron EHS: the resonance crossover sets the margin
+        assert round(mg.dm, 5) == 0.03255 and round(mg.wdm, 1) == 119.8
+
+
 def test_loaded_ehs_with_velocity_feedback_factors_and_has_right_margins():
-    """Was 'could not factor the state-space G': the unbalanced pencil gave a zero near -7e18."""
+    """Was 'could not factor the state-space G' (a spurious zero at -6.9e18 from QZ)."""
     ov = dict(preset="aileron", kA=0.00382, kv=1.1e-4)
     model = models.get("ehs-control-delay", **ov)
     mg = ds.margins(model)
