@@ -14,7 +14,7 @@ from .. import _checks
 from .._linalg import balance_scaling
 from ..systems import LinearDDE, as_dde
 from .._json import jsonable
-from ._loops import Loop, loop_delays, pade_order
+from ._loops import Loop, close_loop, loop_delays, pade_coefficients, pade_order, pade_tf
 
 __all__ = ["DDELoop"]
 
@@ -528,24 +528,10 @@ class DDELoop(Loop):
         ValueError
             The loop is ill-posed (1 + d = 0) or d != 0 with tau > 0 (a neutral equation).
         """
-        meta = {"source": "DDELoop", "tau": self.tau}
-        bc = np.outer(self.b, self.c)
-        if self.tau == 0.0:
-            if 1.0 + self.d == 0.0:
-                raise ValueError("the loop is ill-posed: 1 + d = 0")
-            return LinearDDE(self.A0 - bc / (1.0 + self.d), self.delays, name=self.name, meta=meta)
-        if self.d != 0.0:
-            raise ValueError(f"d = {self.d:g} != 0 and tau > 0: the closed loop is a neutral delay "
-                             "equation, which LinearDDE (retarded) cannot represent")
-        return LinearDDE(self.A0, list(self.delays) + [(self.tau, -bc)], name=self.name, meta=meta)
+        return close_loop(self.A0, self.delays, self.b, self.c, self.d, self.tau, name=self.name,
+                          source="DDELoop")
 
     # -- Pade ------------------------------------------------------------------------------------
-    @staticmethod
-    def _pade_coefficients(t, order):
-        import control
-        num, den = control.pade(t, order)
-        return np.asarray(num, float), np.asarray(den, float)
-
     def pade_response(self, order: int, omega):
         """L with every e^{-s tau} (internal and loop) replaced by control.pade(tau, order), at i omega.
 
@@ -564,7 +550,7 @@ class DDELoop(Loop):
         s = 1j * np.asarray(omega, dtype=float)
         P = {}
         for t in list(self._tb) + ([self.tau] if self.tau > 0 else []):
-            num, den = self._pade_coefficients(t, order)
+            num, den = pade_coefficients(t, order)
             P[t] = np.polyval(num, s) / np.polyval(den, s)
         M = s[..., None, None] * np.eye(self.n) - self._A0b
         for t, A in zip(self._tb, self._Ab):
@@ -595,7 +581,7 @@ class DDELoop(Loop):
         n = self.n
 
         def block(t):
-            sys = control.tf2ss(control.tf(*self._pade_coefficients(t, order)))
+            sys = control.tf2ss(pade_tf(t, order))
             return (np.asarray(sys.A, float), np.asarray(sys.B, float)[:, 0],
                     np.asarray(sys.C, float)[0], float(np.asarray(sys.D)[0, 0]))
         cache, blocks = {}, []
@@ -621,7 +607,7 @@ class DDELoop(Loop):
         Cbig[0, :n] = self._cb
         plant = control.ss(Abig, Bbig, Cbig, np.array([[self.d]]))
         if self.tau > 0:
-            plant = control.series(plant, control.ss(control.tf(*self._pade_coefficients(self.tau, order))))
+            plant = control.series(plant, control.ss(pade_tf(self.tau, order)))
         return plant
 
     def _pade_system(self, order: int):

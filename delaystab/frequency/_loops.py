@@ -60,12 +60,38 @@ def pade_order(order) -> int:
     return n
 
 
+def pade_coefficients(tau: float, order: int) -> tuple:
+    """(num, den) of ``control.pade(tau, order)`` as float arrays (descending powers)."""
+    import control
+    num, den = control.pade(tau, order)
+    return np.asarray(num, float), np.asarray(den, float)
+
+
 def pade_tf(tau: float, order: int):
     """``control.pade(tau, order)`` as a ``control.TransferFunction`` (1 for tau = 0)."""
     import control
     if tau == 0.0:
         return control.tf([1.0], [1.0])
-    return control.tf(*control.pade(tau, order))
+    return control.tf(*pade_coefficients(tau, order))
+
+
+def close_loop(A0, delays, b, c, d: float, tau: float, *, name, source: str) -> LinearDDE:
+    """The plant x' = A0 x + sum_j Aj x(t - tau_j) + b u, y = c^T x + d u closed by u(t) = -y(t - tau).
+
+    tau > 0: x' = A0 x + sum_j Aj x(t - tau_j) - b c^T x(t - tau) (retarded only for d = 0);
+    tau = 0: the undelayed matrix A0 - b c^T / (1 + d).  ``DelayedLoop`` (no internal delays) and
+    ``DDELoop`` both close their loop here.
+    """
+    meta = {"source": source, "tau": tau}
+    bc = np.outer(b, c)
+    if tau == 0.0:
+        if 1.0 + d == 0.0:
+            raise ValueError("the loop is ill-posed: 1 + G(inf) = 1 + d = 0")
+        return LinearDDE(A0 - bc / (1.0 + d), delays, name=name, meta=meta)
+    if d != 0.0:
+        raise ValueError(f"G is not strictly proper (G(inf) = d = {d:g}) and tau > 0: the closed loop is a "
+                         "neutral delay equation, which LinearDDE (retarded) cannot represent")
+    return LinearDDE(A0, list(delays) + [(tau, -bc)], name=name, meta=meta)
 
 
 def as_loop(loop):
@@ -411,19 +437,10 @@ class DelayedLoop(Loop):
             neutral equation, which ``LinearDDE`` (retarded) cannot represent).
         """
         A, B, C, D = self._ss
-        n = A.shape[0]
-        if n == 0:
+        if A.shape[0] == 0:
             raise ValueError("G is a static gain: the closed loop y(t) = -G y(t - tau) has no state "
                              "(a difference equation, not a LinearDDE)")
-        meta = {"source": "DelayedLoop", "tau": self.tau}
-        if self.tau == 0.0:
-            if 1.0 + D == 0.0:
-                raise ValueError("the loop is ill-posed: 1 + G(inf) = 0")
-            return LinearDDE(A - B @ C / (1.0 + D), name=self.name, meta=meta)
-        if D != 0.0:
-            raise ValueError(f"G is not strictly proper (G(inf) = {D:g}) and tau > 0: the closed loop "
-                             "is a neutral delay equation, which LinearDDE (retarded) cannot represent")
-        return LinearDDE(A, [(self.tau, -B @ C)], name=self.name, meta=meta)
+        return close_loop(A, (), B[:, 0], C[0], D, self.tau, name=self.name, source="DelayedLoop")
 
     def closed_loop_quasipolynomial(self) -> QuasiPolynomial:
         """den(s) + num(s) exp(-s tau): the closed-loop characteristic function (monic den).

@@ -240,6 +240,12 @@ class HydraulicModel(SteadyStateMixin, RhsMixin, MeaningMixin, Model):
             return -1
         raise ValueError(f"branch must be +1 ('x5>=0', A1) or -1 ('x5<0', A2), got {branch!r}")
 
+    def _resolve_branch(self, branch, overrides) -> tuple:
+        """(parameters, operating point, branch): the branch asked for, else the operating point's."""
+        p = self.resolve(**overrides)
+        op = self._operating_point(p)
+        return p, op, (op["branch"] if branch is None else self._parse_branch(branch))
+
     def derived_units(self) -> dict:
         """Units of the entries of ``derived()``.
 
@@ -355,9 +361,7 @@ class HydraulicModel(SteadyStateMixin, RhsMixin, MeaningMixin, Model):
         -------
         ndarray
         """
-        p = self.resolve(**overrides)
-        op = self._operating_point(p)
-        b = op["branch"] if branch is None else self._parse_branch(branch)
+        p, op, b = self._resolve_branch(branch, overrides)
         return self._branch_state(p, op, b)[0]
 
     def _branch_state(self, p, op, b):
@@ -383,9 +387,7 @@ class HydraulicModel(SteadyStateMixin, RhsMixin, MeaningMixin, Model):
         dict
             ``{'A0': ..., 'tau0': ..., ['tau_f': ...]}``.
         """
-        p = self.resolve(**overrides)
-        op = self._operating_point(p)
-        b = op["branch"] if branch is None else self._parse_branch(branch)
+        p, op, b = self._resolve_branch(branch, overrides)
         x, _ = self._branch_state(p, op, b)
         rhs = self.rhs_function(0.0, **overrides)
         xd = self._history_array(p, x, rhs)
@@ -439,9 +441,7 @@ class HydraulicModel(SteadyStateMixin, RhsMixin, MeaningMixin, Model):
             s = 0 for all k, tau0), Kc0, kA or lambda_k, primary (the primary model's k and
             critical delay where it applies, else ``applies: False`` with the reason), x_scale.
         """
-        p = self.resolve(**overrides)
-        op = self._operating_point(p)
-        b = op["branch"] if branch is None else self._parse_branch(branch)
+        p, op, b = self._resolve_branch(branch, overrides)
         x_lin, own = self._branch_state(p, op, b)
         J = self.jacobians(branch=b, **overrides)
         A0 = J["A0"]
@@ -638,12 +638,10 @@ class HydraulicModel(SteadyStateMixin, RhsMixin, MeaningMixin, Model):
         -------
         tuple of (float, ndarray)
         """
-        p = self.resolve(**overrides)
-        op = self._operating_point(p)
+        p, op, bb = self._resolve_branch(branch, overrides)
         v = self.variant
         n = len(op["x"])
         bvec = np.zeros(n)
-        bb = op["branch"] if branch is None else self._parse_branch(branch)
         if v.valve == "lever":
             x, own = self._branch_state(p, op, bb)
             Q3a, _, Q4a, _ = flow_partials(p, x[2], x[3], op["a"] if own else 0.0, bb, null_leakage_coefficient(p))

@@ -147,9 +147,7 @@ class MeaningMixin:
             The preset, the load, the leakage model, the branch, what tau0 means here, and the
             model-specific conventions.
         """
-        p = self.resolve(**overrides)
-        op = self._operating_point(p)
-        b = op["branch"] if branch is None else self._parse_branch(branch)
+        p, op, b = self._resolve_branch(branch, overrides)
         der = self._derived(p)
         out = [self._preset_sentence()]
         load = (f"external load F = {p['F']:.6g} N (positive opposes positive x1)" if p["F"] else "no external load F")
