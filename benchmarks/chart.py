@@ -26,20 +26,11 @@ import numpy as np
 
 
 def ehs_family():
-    try:
-        import delaystab.models as models
-        M = models.get("ehs")
-        return M, M.parameters["k"], M.parameters["tau0"], "models.get('ehs')"
-    except Exception:  # noqa: BLE001 - a 5-state stand-in before the models land
-        from delaystab import LinearDDE
-        A = np.array([[0, 1, 0, 0, 0], [-4, -0.8, 3, 0, 0], [0, -2, -5, 4, 0], [0, 0, -4, -6, 8],
-                      [0, 0, 0, 0, -30.0]])
-        b = np.zeros((5, 1)); b[4, 0] = 30.0
-        c = np.zeros((1, 5)); c[0, 0] = 1.0
-
-        def fam(k, tau0):
-            return LinearDDE(A, [(tau0, -k * b @ c)])
-        return fam, 5.0, 0.05, "5-state stand-in"
+    """The 5-state EHS loop (3) of the bare rod: the chart of issue 11 and of the recorded
+    baselines (the default preset is the loaded aileron since 0.2)."""
+    import delaystab.models as models
+    M = models.get("ehs", preset="bare")
+    return M, M.parameters["k"], M.parameters["tau0"], "models.get('ehs', preset='bare')"
 
 
 def baseline_cells(fam, cells, N=20):

@@ -128,6 +128,7 @@ class _SlabFill:
         self.target = np.full(self.C, self.M)
         self.cover = np.full(self.C, -np.inf)
         self.cover_tm = np.zeros(self.C)
+        self._norms: dict = {}  # norm tables of row ends (``_row_norms``)
         self.cell = (0, j0)  # the cell being computed (for error reports)
         self.r_done = 0
 
@@ -347,11 +348,19 @@ class _SlabFill:
         """A norm table valid for every cell of strip s's (affine) row: the norms and log-norms of
         the two row ends after the chart's balancing similarity, the larger of each (norms and
         log-norms are convex along the row)."""
-        d = self.spec.bal if self.spec.bal is not None else np.ones(self.spec.n)
-        sc = d[None, :] / d[:, None]
-        ends = [norm_table([row.A0[c] * sc, *(A * sc for A in row.As[c])])[:3]
-                for c in (s * self.nx, (s + 1) * self.nx - 1)]
-        return np.maximum(*ends)
+        c0, c1 = s * self.nx, (s + 1) * self.nx - 1
+        # rows of a (k, tau0) chart share their end matrices (only the delays change with y)
+        key = (row.A0[c0].tobytes(), row.A0[c1].tobytes(), row.As[c0].tobytes(), row.As[c1].tobytes())
+        got = self._norms.get(key)
+        if got is None:
+            d = self.spec.bal if self.spec.bal is not None else np.ones(self.spec.n)
+            sc = d[None, :] / d[:, None]
+            ends = [norm_table([row.A0[c] * sc, *(A * sc for A in row.As[c])])[:3] for c in (c0, c1)]
+            got = np.maximum(*ends)
+            if len(self._norms) > 64:
+                self._norms.clear()
+            self._norms[key] = got
+        return got
 
     def _merge_collocated(self, row, cl, roots, bad):
         """Merge the collocated roots of cells ``cl`` into ``roots``; the cells where collocation

@@ -156,14 +156,19 @@ def qp_agrees(P, H, s, det, rtol=1e-10):
     return bool(np.isfinite(val) and abs(val - det) <= rtol * abs(det) + 1e-13 * mag)
 
 
-def newton_qp(P, H, cell, lam, tol=1e-11, maxit=16, rmax=np.inf):
+def newton_qp(P, H, cell, lam, tol=1e-11, maxit=16, rmax=np.inf, reach=None, drop_duplicates=False):
     """Scalar Newton lam <- lam - f/f' on the cells' quasi-polynomials (Horner, vectorised).
 
     An entry stops when its step is below ``tol`` (relative), or once the iteration is clearly
     quadratic (step ratio < 0.1) and the error left after the step, |step|^3 / |previous step|^2,
-    is below it (``converged``)."""
+    is below it (``converged``).  With ``reach`` (per entry), an entry that has moved farther
+    than that from its start is given up (NaN): a tracker would reject it anyway, and such
+    entries (seeds converging to another, distant root) are the slow ones.  With
+    ``drop_duplicates``, slow entries (from the 6th iteration on) closing in on a root already
+    converged in the same cell are given up too (``_not_duplicates``)."""
     with np.errstate(all="ignore"):
         lam = np.array(lam, dtype=complex)
+        start = lam.copy() if reach is not None else None
         conv = np.zeros(lam.shape, bool)
         act = np.flatnonzero(np.isfinite(lam))
         K = len(P)
@@ -174,9 +179,14 @@ def newton_qp(P, H, cell, lam, tol=1e-11, maxit=16, rmax=np.inf):
         live = [bool(np.any(h)) for h in HG]
         pos = np.arange(act.size)  # position of each active entry in the gathered arrays
         last = np.full(act.size, np.inf)  # |previous step| (inf: none yet)
-        for _ in range(maxit):
+        for it in range(maxit):
             if act.size == 0:
                 break
+            if drop_duplicates and it >= 6 and it % 3 == 0 and act.size <= 64:
+                stay = _not_duplicates(lam, conv, cell, act, last)
+                act, pos, last = act[stay], pos[stay], last[stay]
+                if act.size == 0:
+                    break
             if pos.size < 0.7 * PG[0].shape[1]:
                 PG = [G[:, pos] for G in PG]
                 HG = [h[pos] for h in HG]
@@ -198,10 +208,36 @@ def newton_qp(P, H, cell, lam, tol=1e-11, maxit=16, rmax=np.inf):
                     f += p
                     fp += dp
             keep, a_step = apply_step(lam, conv, act, l, f / fp, last, tol, rmax)
+            if reach is not None:
+                keep &= give_up_far(lam, act, start, reach)
             act = act[keep]
             pos = pos[keep]
             last = a_step[keep]
     return lam, conv
+
+
+def _not_duplicates(lam, conv, cell, act, last):
+    """Mask of the slow active entries that stay: an entry within a few of its own last steps
+    of a root already converged in the same cell is converging to that root (a second seed of
+    it, e.g. from a neighbour cell); it is given up (NaN) instead of iterating on."""
+    done = np.flatnonzero(conv)
+    stay = np.ones(act.size, bool)
+    if not done.size:
+        return stay
+    for q, b in enumerate(act):
+        same = done[cell[done] == cell[b]]
+        if same.size and np.min(np.abs(lam[same] - lam[b])) <= 4.0 * last[q]:
+            stay[q] = False
+            lam[b] = np.nan
+    return stay
+
+
+def give_up_far(lam, act, start, reach):
+    """Entries ``act`` of ``lam`` that moved farther than ``reach`` from ``start`` become NaN;
+    returns the mask of those that stay."""
+    far = np.abs(lam[act] - start[act]) > reach[act]
+    lam[act[far]] = np.nan
+    return ~far
 
 
 def apply_step(lam, conv, act, l, step, last, tol, rmax):

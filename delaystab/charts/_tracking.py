@@ -11,7 +11,7 @@ import numpy as np
 from .. import collocation
 from ..systems import LinearDDE
 from ._family import arrays_of, row_T
-from ._qp import apply_step, newton_qp
+from ._qp import apply_step, give_up_far, newton_qp
 
 _DUP_RTOL = 1e-8  # two polished roots closer than this (relative) are one root
 _REAL_SNAP = 1e-12  # |Im| below this (relative) after Newton: a real root
@@ -71,20 +71,24 @@ def _lu_trace(D, X):
     return tr, det
 
 
-def newton(A0T, tausT, AsT, cell, lam, tol=1e-11, maxit=16, rmax=np.inf, qp=None):
+def newton(A0T, tausT, AsT, cell, lam, tol=1e-11, maxit=16, rmax=np.inf, qp=None, reach=None):
+    """Batched Newton on det Delta (matrix path) or on the row's quasi-polynomial ``qp``:
+    (roots, converged); ``reach`` per entry as in ``_qp.newton_qp``."""
     if qp is not None:
         # scalar iterations are cheap: allow the linear convergence near a (nearly) double root
-        return newton_qp(qp[0], qp[1], cell, lam, tol, max(maxit, 24), rmax)
+        return newton_qp(qp[0], qp[1], cell, lam, tol, max(maxit, 24), rmax, reach=reach,
+                         drop_duplicates=reach is not None)
     with np.errstate(all="ignore"):
-        return _newton_impl(A0T, tausT, AsT, cell, lam, tol, maxit, rmax)
+        return _newton_impl(A0T, tausT, AsT, cell, lam, tol, maxit, rmax, reach)
 
 
-def _newton_impl(A0T, tausT, AsT, cell, lam, tol, maxit, rmax):
+def _newton_impl(A0T, tausT, AsT, cell, lam, tol, maxit, rmax, reach=None):
     """Newton lam <- lam - 1/tr(Delta^{-1} Delta') for a flat batch (cell[b], lam[b]).
 
     Returns (lam, converged); the update and stopping rule are ``_qp.apply_step``.
     """
     lam = np.array(lam, dtype=complex)
+    start = lam.copy() if reach is not None else None
     conv = np.zeros(lam.shape, bool)
     act = np.flatnonzero(np.isfinite(lam))
     last = np.full(act.size, np.inf)
@@ -96,6 +100,8 @@ def _newton_impl(A0T, tausT, AsT, cell, lam, tol, maxit, rmax):
         tr, _ = _lu_trace(D, Dp)
         with np.errstate(all="ignore"):
             keep, a_step = apply_step(lam, conv, act, l, 1.0 / tr, last, tol, rmax)
+            if reach is not None:
+                keep &= give_up_far(lam, act, start, reach)
         act, last = act[keep], a_step[keep]
     return lam, conv
 
@@ -113,10 +119,12 @@ def jump_limit(tm):
 
 
 def track_newton(A0T, tausT, AsT, cell, start, qp=None):
-    """Newton from ``start``; a root that moved by more than the jump limit is not accepted."""
-    lam, ok = newton(A0T, tausT, AsT, cell, start, qp=qp)
+    """Newton from ``start``; a root that moved by more than the jump limit is not accepted (and
+    an iterate that wanders beyond twice the limit is given up early)."""
     tm = np.max(tausT[:, cell], axis=0) if tausT.shape[0] else np.zeros(cell.shape)
-    ok &= np.abs(lam - start) <= jump_limit(tm)
+    lim = jump_limit(tm)
+    lam, ok = newton(A0T, tausT, AsT, cell, start, qp=qp, reach=np.broadcast_to(2.0 * lim, np.shape(start)))
+    ok &= np.abs(lam - start) <= lim
     return lam, ok
 
 
