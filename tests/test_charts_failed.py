@@ -92,3 +92,25 @@ def test_no_cell_computable_raises_chart_error_with_partial():
         stability_chart(fam, x=("k", 0.1, 4.0, 5), y=("tau", 0.1, 1.0, 5), progress=False, affine=False)
     part = ei.value.partial
     assert part is not None and part.failed.all() and np.all(np.isnan(part.abscissa))
+
+
+def test_newton_near_a_failing_family_prints_nothing(capfd):
+    """A crossing-curve Newton whose evaluations meet a failing family gives up quietly (LAPACK's
+    least squares prints 'On entry to DLASCL ...' on stdout for NaN input)."""
+    from delaystab.charts._boundaries import Evaluator, newton_fixed
+    from delaystab.charts._family import _Family
+
+    def fam(k, tau):
+        if k > 1.5:
+            raise RuntimeError("no model here")
+        return primary(k, tau)
+
+    ev = Evaluator(_Family(fam, "k", "tau", None), (1.0, 2.0), (0.5, 1.5), 1.0)
+    # z = (a, b, omega / ws): a = 0.5 is k = 1.5 (the central difference reaches the failing side)
+    assert newton_fixed(ev, np.array([0.5 + 1e-8, 0.5, 1.5]), [0, 2]) is None
+    assert newton_fixed(ev, np.array([0.9, 0.5, 1.5]), [0, 2]) is None
+    out, _ = capfd.readouterr()
+    assert "DLASCL" not in out and out == ""
+    # the crossing k tau = pi/2 on the working side is still found
+    z = newton_fixed(ev, np.array([0.3, math.pi / 2 / 1.3 - 0.5, 1.3]), [1, 2])
+    assert z is not None and abs((1.0 + z[0]) * (0.5 + z[1]) - math.pi / 2) <= 1e-12

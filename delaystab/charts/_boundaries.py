@@ -136,6 +136,8 @@ def newton_fixed(ev, z, free, tol=1e-14, maxit=14, want_J=False):
         if len(hist) > 4 and hist[-1] > 0.5 * hist[-4]:
             break  # no progress: not near a curve
         Jf = J[:, free]
+        if not (np.all(np.isfinite(Jf)) and np.all(np.isfinite(r))):
+            return None  # the family failed near z (LAPACK would print on stdout for NaN input)
         try:
             dz = np.linalg.lstsq(Jf, -r, rcond=None)[0]
         except np.linalg.LinAlgError:
@@ -198,6 +200,8 @@ def _trace_dir(ev, z0, J0, t0, hab, max_steps, stats):
             for it in range(8):
                 A = np.vstack([J, t])
                 rhs = -np.concatenate([r, [t @ (zc - zp)]])
+                if not (np.all(np.isfinite(A)) and np.all(np.isfinite(rhs))):
+                    break  # the family failed here: a shorter step
                 try:
                     dz = np.linalg.solve(A, rhs)
                 except np.linalg.LinAlgError:
