@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 from .._linalg import hadamard_scale
+from ..certify import count_roots
 from ._edges import edge_crossings
 from ._family import Sys, _Family
 from ._result import Curve
@@ -522,9 +523,43 @@ def continue_from_seeds(ev, book, curves, grid, hab, max_curve_steps, stats, clo
     stats["seeds"] = len(seeds)
     solved: set = set()
 
+    counts: dict = {}
+
+    def certified(i, j):
+        """The certified unstable count of cell (i, j) (``certify.count_roots``), or None."""
+        if (i, j) not in counts:
+            counts[(i, j)] = None
+            try:
+                dde = ev.fam(*ev.xy(i / (nx - 1), j / (ny - 1)))
+            except Exception:  # noqa: BLE001 - user code: no certified count here
+                return None
+            try:
+                rc = count_roots(dde, 0.0)
+            except ValueError:  # a size limit of the certificate
+                return None
+            if rc.certified and rc.on_boundary == 0:
+                counts[(i, j)] = int(rc)
+        return counts[(i, j)]
+
+    def true_change(kind, line, i0, change):
+        """The change of the count across an edge from the certified counts of its two cells
+        (the grid's where they are not available); a grid count found wrong is counted."""
+        ends = ((i0, line), (i0 + 1, line)) if kind == "h" else ((line, i0), (line, i0 + 1))
+        c1, c2 = certified(*ends[0]), certified(*ends[1])
+        if c1 is None or c2 is None:
+            return change
+        if c2 - c1 != change:
+            stats["edges_grid_count_corrected"] = stats.get("edges_grid_count_corrected", 0) + 1
+        return c2 - c1
+
     def solve_edge(kind, line, i0, change):
-        """Root continuation along an edge whose recorded crossings do not add up to ``change``."""
+        """Root continuation along an edge whose recorded crossings do not add up to ``change``
+        -- unless the certified counts of its two cells show that the grid's change is wrong and
+        the recorded crossings explain the true one."""
         solved.add((kind, line, i0))
+        change = true_change(kind, line, i0, change)
+        if _explained(book, kind, line, i0, change):
+            return
         for ze, st in edge_crossings(ev, kind, line, i0, nx, ny, N, M, change, stats, newton_fixed):
             _trace_new(ev, book, curves, ze, kind, line, st, hab, max_curve_steps, stats)
 
@@ -533,6 +568,12 @@ def continue_from_seeds(ev, book, curves, grid, hab, max_curve_steps, stats, clo
         change = _count_change(nun, kind, line, i0)
         if change is not None and not weak and _explained(book, kind, line, i0, change):
             continue
+        if change is not None and not weak:
+            # a change of the grid's count no recorded crossing explains: wrong cell counts (the
+            # grid's tracking lost a root) make such edges too -- their Newton would search in vain
+            change = true_change(kind, line, i0, change)
+            if _explained(book, kind, line, i0, change):
+                continue
         if static:
             if book.has(kind, line, i0, 0.0, 1e-12):
                 continue
