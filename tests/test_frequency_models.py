@@ -111,6 +111,21 @@ def test_loaded_ehs_with_velocity_feedback_factors_and_has_right_margins():
     assert axis_root_error(higher.linear_dde(), mg.wpc) <= 1e-8
 
 
+def test_stiff_loop_factors_and_has_right_margins():
+    """The aileron MHS with the mass 1e-6 of its own (as primary_equivalent's tau_pn uses): poles
+    from -0.135 to -2.25e6 1/s; unbalanced, G beyond the fastest pole lost 6 digits and the
+    factoring failed.  Truth: dense L(iw) from the model's matrices, count_roots of its linear_dde."""
+    base = models.get("mhs")
+    model = models.get("mhs", m=base.resolve()["m"] * 1e-6)
+    assert np.max(np.abs(model.open_loop_rational().poles())) > 1e6
+    mg = ds.margins(model)
+    cnt = ds.count_roots(model.linear_dde())
+    assert cnt.certified and mg.Z == int(cnt) and mg.stable == (int(cnt) == 0)
+    L = dense_response(model)
+    w_gc = crossings(L, lambda z: abs(z) - 1.0)
+    np.testing.assert_allclose(mg.gain_crossovers.omega, w_gc, rtol=1e-9)
+
+
 @pytest.mark.parametrize("exponents", [(0, 0, 0, 0), (-3, -1, 1, 3), (0, 4, 8, 12), (-12, -4, 4, 12)])
 def test_badly_scaled_realisation_has_the_transfer_function_margins(exponents):
     """A dense realisation (rotated companion form) under diagonal similarities up to 1e24 apart:

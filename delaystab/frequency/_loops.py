@@ -581,22 +581,30 @@ def _coefficients(p, name) -> np.ndarray:
     return arr[nz[0]:] if nz.size else np.zeros(1)
 
 
-def _zero_candidates(A, B, C, D) -> np.ndarray:
-    """Generalised eigenvalues of the Rosenbrock pencil [[A, B], [C, D]] - s [[I, 0], [0, 0]]
-    (SISO), by increasing modulus, exact infinities dropped.
+def _balanced_pencil(A, B, C, D) -> np.ndarray:
+    """[[A, B], [C, D]] under the diagonal similarity (powers of 2) that balances it.
 
-    The finite ones are the roots of det(sI - A) G(s), cancelled modes included.  The pencil is
-    balanced by a diagonal similarity first (it leaves G and the eigenvalues unchanged).  An
-    infinite eigenvalue of multiplicity k (relative degree k - 1) comes out of QZ as a finite
-    number of modulus ~ |pencil| / eps^(1/k): no threshold tells it from a large zero, so
-    ``_factored_from_ss`` decides how many of these are zeros.
+    The similarity leaves G = C (sI - A)^-1 B + D and the pencil's eigenvalues unchanged; the
+    hydraulic models' entries span 1e-11 to 1e12, and unbalanced, both the zeros and a direct
+    evaluation of G beyond the fastest pole lose up to 6 digits.
     """
-    n = A.shape[0]
     L = np.block([[A, B], [C, np.array([[D]])]])
     d = balance_scaling([L])
-    M = np.zeros_like(L)
+    return L / d[:, None] * d[None, :]
+
+
+def _zero_candidates(Lb, n: int) -> np.ndarray:
+    """Generalised eigenvalues of the (balanced) Rosenbrock pencil Lb - s [[I, 0], [0, 0]] (SISO,
+    n states), by increasing modulus, exact infinities dropped.
+
+    The finite ones are the roots of det(sI - A) G(s), cancelled modes included.  An infinite
+    eigenvalue of multiplicity k (relative degree k - 1) comes out of QZ as a finite number of
+    modulus ~ |pencil| / eps^(1/k): no threshold tells it from a large zero, so
+    ``_factored_from_ss`` decides how many of these are zeros.
+    """
+    M = np.zeros_like(Lb)
     M[:n, :n] = np.eye(n)
-    alpha, beta = scipy.linalg.eigvals(L / d[:, None] * d[None, :], M, homogeneous_eigvals=True)
+    alpha, beta = scipy.linalg.eigvals(Lb, M, homogeneous_eigvals=True)
     ok = beta != 0
     z = (alpha[ok] / beta[ok]).astype(complex)
     z = z[np.isfinite(z)]
@@ -613,8 +621,8 @@ def _conjugate_closed(z) -> bool:
 def _factored_from_ss(A, B, C, D, poles) -> Factored:
     """The factored form K prod(s - z)/prod(s - p) of C (sI - A)^-1 B + D (poles given).
 
-    The zeros are the m smallest candidates of ``_zero_candidates`` for the smallest m (closed
-    under conjugation) whose K, fitted at three points of different modulus beyond every pole and
+    G is evaluated in the balanced coordinates.  The zeros are the m smallest candidates of
+    ``_zero_candidates`` for the smallest m (closed under conjugation) whose K, fitted at three points of different modulus beyond every pole and
     chosen zero, reproduces the directly evaluated G at all three to 1e-6.  A missing zero z makes
     that K vary like (s - z) between the points (unless |z| > 1e6 times every other pole and zero,
     where it does not change G in the band), so the smallest such m keeps every true zero and
@@ -623,17 +631,17 @@ def _factored_from_ss(A, B, C, D, poles) -> Factored:
     fallback keeps it as a zero).
     """
     n = A.shape[0]
-
-    def direct(s):
-        if n == 0:
-            return D + 0j
-        return complex((C @ np.linalg.solve(s * np.eye(n) - A, B))[0, 0]) + D
-
     if n == 0:
         if D == 0:
             raise ValueError("G is identically zero: a loop without gain has no margins")
         return Factored(D, np.zeros(0), np.zeros(0))
-    cand = _zero_candidates(A, B, C, D)
+    Lb = _balanced_pencil(A, B, C, D)
+    Ab, Bb, Cb = Lb[:n, :n], Lb[:n, n:], Lb[n:, :n]
+
+    def direct(s):
+        return complex((Cb @ np.linalg.solve(s * np.eye(n) - Ab, Bb))[0, 0]) + D
+
+    cand = _zero_candidates(Lb, n)
     for m in range(min(len(cand), n) + 1):
         zeros = cand[:m]
         if not _conjugate_closed(zeros):

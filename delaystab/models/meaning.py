@@ -89,24 +89,16 @@ class MeaningMixin:
                              "equation, so no primary model (7) is equivalent to it")
         p = self.resolve(**overrides)
 
-        def lag_and_crossovers(q):
-            G = self.open_loop_rational(branch=branch, **q)
-            A, Bm, C = (np.asarray(X, dtype=float) for X in (G.A, G.B, G.C))
-            I = np.eye(A.shape[0])
+        from ..frequency import DelayedLoop, margins   # lazy: frequency is an analysis layer above models
 
-            def Gw(w):
-                return (C @ np.linalg.solve(1j * w * I - A, Bm))[0, 0]
-            ws = np.geomspace(1e-3 * q["k"], 1e3 * q["k"] + 10 * math.sqrt(
-                (hydraulic_stiffness(q) + q["k_spring"]) / q["m"]), 4000)
-            mag = np.array([abs(Gw(w)) for w in ws]) - 1.0
-            cross = np.nonzero(np.sign(mag[:-1]) != np.sign(mag[1:]))[0]
+        def lag_and_crossovers(q):
+            # the gain crossovers of G are those of the loop G e^{-s 0}: frequency's proven search
+            G = DelayedLoop(self.open_loop_rational(branch=branch, **q), 0.0)
+            cross = margins(G).gain_crossovers.omega
             if len(cross) == 0:
                 raise ValueError(f"model {self.name!r}: |G(iw)| never crosses 1; no gain crossover")
-            from scipy.optimize import brentq
-            i = cross[0]
-            wc = brentq(lambda w: abs(Gw(w)) - 1.0, ws[i], ws[i + 1], xtol=1e-14, rtol=1e-14)
-            phase = float(np.angle(Gw(wc)))
-            lag = (-math.pi / 2 - phase) % (2 * math.pi)
+            wc = float(cross[0])
+            lag = (-math.pi / 2 - float(np.angle(G.frequency_response(wc)))) % (2 * math.pi)
             if lag > math.pi:
                 lag -= 2 * math.pi
             return wc, lag, len(cross)
