@@ -14,7 +14,8 @@ import numpy as np
 
 __all__ = ["real", "complex_number", "positive", "nonnegative", "integer", "flag", "choice", "real_matrix",
            "real_vector", "is_model", "MAX_STATES", "MAX_GRID_CELLS", "MAX_PADE_ORDER",
-           "MAX_EXPANSION_STATES", "MAX_EXPANSION_BYTES", "MAX_COLLOCATION_SIZE"]
+           "MAX_EXPANSION_STATES", "MAX_EXPANSION_BYTES", "MAX_COLLOCATION_SIZE", "MAX_BRANCHES",
+           "MAX_SAMPLES"]
 
 # Documented size limits: beyond them a call refuses instead of running out of memory or time.
 MAX_STATES = 400            # states of a LinearDDE (dense eigenproblems of size N*n)
@@ -25,6 +26,8 @@ MAX_EXPANSION_STATES = 14
 MAX_EXPANSION_BYTES = 200_000_000   # peak memory of the expansion's column-subset tables
 # Dense collocation eigenproblems n (N + 1) wide: 2500 takes ~20 s on one core, 6000 ~ 5 min.
 MAX_COLLOCATION_SIZE = 2500
+MAX_BRANCHES = 100_000       # roots, branches or crossing curves listed by one closed-form call
+MAX_SAMPLES = 10_000_000     # grid points of one closed-form curve or bracketing grid
 
 
 def _is_bool(x) -> bool:

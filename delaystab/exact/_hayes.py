@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from .. import _checks
 from ._lambert import _EPS, _nonneg_int, _real_scalar
 
 __all__ = [
@@ -125,7 +126,7 @@ def hayes_boundary(a_tau_min: float = -10.0, num: int = 400):
     a_tau_min = _real_scalar(a_tau_min, "a_tau_min")
     if a_tau_min >= 1:
         raise ValueError(f"a_tau_min must be < 1, got {a_tau_min!r}")
-    num = _nonneg_int(num, "num")
+    num = _nonneg_int(num, "num", hi=_checks.MAX_SAMPLES, limit="MAX_SAMPLES")
     if num < 2:
         raise ValueError("num must be >= 2")
     pl = np.linspace(a_tau_min, 1.0, num)
@@ -194,6 +195,11 @@ def hayes_crossing_curves(m_max: int = 2, num: int = 400, xi_margin: float = 1e-
     [(20, 3), (20, 3)]
     """
     m_max = _nonneg_int(m_max, "m_max")
+    num = _nonneg_int(num, "num", hi=_checks.MAX_SAMPLES, limit="MAX_SAMPLES")
+    if (m_max + 1) * num > _checks.MAX_SAMPLES:
+        raise ValueError(f"(m_max + 1) * num = {(m_max + 1) * num} points; at most "
+                         f"{_checks.MAX_SAMPLES} (_checks.MAX_SAMPLES)")
+    xi_margin = _checks.real(xi_margin, "xi_margin", lo=0.0, hi=math.pi / 2, hi_open=True)
     out = []
     for j in range(m_max + 1):
         lo = j * np.pi + (xi_margin if j else 0.0)

@@ -22,6 +22,7 @@ _EPS = np.finfo(float).eps
 # z = b tau exp(-a tau) in floating point already carries a relative error of a few eps, and the
 # roots near the branch point move like sqrt(e z + 1), so a closer split is not meaningful.
 _BRANCH_POINT_TOL = 16 * _EPS
+_MAX_DPS = 10_000            # digits of lambertw_roots_mp (beyond, one root takes minutes)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -37,7 +38,7 @@ def _real_scalar(x, name: str, positive: bool = False, allow_complex: bool = Fal
 
 def _branch_list(branches, n):
     if n is not None:
-        n = _checks.integer(n, "n", lo=1)
+        n = _checks.integer(n, "n", lo=1, hi=_checks.MAX_BRANCHES)
         if branches is not None:
             raise ValueError("give either branches or n, not both")
         h = int(n) // 2 + 3      # a few spare branches: the n rightmost are among them
@@ -51,6 +52,9 @@ def _branch_list(branches, n):
         if isinstance(k, (bool, np.bool_)) or not isinstance(k, Integral):
             raise TypeError(f"branches must be integers, got {k!r}")
         out.append(int(k))
+        if len(out) > _checks.MAX_BRANCHES:
+            raise ValueError(f"branches lists more than {_checks.MAX_BRANCHES} branches "
+                             "(_checks.MAX_BRANCHES)")
     if not out:
         raise ValueError("branches is empty")
     if len(set(out)) != len(out):
@@ -236,7 +240,7 @@ def lambertw_roots_mp(a, b, tau, branches=None, *, n=None, dps=30, return_branch
     n : int, optional
         The n rightmost roots instead of explicit branches.
     dps : int
-        Decimal digits of the working precision (default 30).
+        Decimal digits of the working precision (default 30; 5 to 10000).
     return_branches : bool
         Also return the branch of each root.
 
@@ -261,6 +265,7 @@ def lambertw_roots_mp(a, b, tau, branches=None, *, n=None, dps=30, return_branch
     True
     """
     import mpmath as mp
+    dps = _checks.integer(dps, "dps", lo=5, hi=_MAX_DPS)
     blist = _branch_list(branches, n)
     with mp.workdps(dps + 10):
         A, B, T = mp.mpmathify(a), mp.mpmathify(b), mp.mpmathify(tau)
@@ -397,11 +402,15 @@ def scalar_critical_delays(a, b, m_max: int = 0):
     return (theta + 2 * np.pi * np.arange(m_max + 1)) / w, w
 
 
-def _nonneg_int(m, name):
+def _nonneg_int(m, name, hi=_checks.MAX_BRANCHES, limit="MAX_BRANCHES"):
+    """A non-negative int up to ``hi`` (default ``_checks.MAX_BRANCHES``: the size of what is
+    listed, so that a huge value is refused instead of exhausting memory)."""
     if isinstance(m, (bool, np.bool_)) or not isinstance(m, Integral):
         raise TypeError(f"{name} must be a non-negative integer, got {m!r}")
     if m < 0:
         raise ValueError(f"{name} must be >= 0, got {m!r}")
+    if m > hi:
+        raise ValueError(f"{name} must be <= {hi} (_checks.{limit}), got {m!r}")
     return int(m)
 
 

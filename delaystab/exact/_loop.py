@@ -5,6 +5,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import _checks
 from ._lambert import _EPS, _real_scalar
 
 __all__ = [
@@ -240,6 +241,11 @@ def loop_crossing_delays(G1, k, tau_max: float, *, include_zero: bool = False):
     k = _real_scalar(k, "k")
     tau_max = _real_scalar(tau_max, "tau_max", positive=True)
     ws = loop_crossing_frequencies((num, den), k)
+    # m = 0, 1, .. per crossing frequency up to tau_max: refuse a list too long to hold
+    n_cross = float(np.sum(tau_max * np.asarray(ws, float) / (2 * np.pi) + 1.0))
+    if n_cross > _checks.MAX_BRANCHES:
+        raise ValueError(f"tau_max={tau_max:g} gives about {n_cross:.3g} crossings; at most "
+                         f"{_checks.MAX_BRANCHES} are listed (_checks.MAX_BRANCHES): lower tau_max")
     out = []
     for w in ws:
         G, _ = _G_and_logder(num, den, 1j * w)
@@ -294,6 +300,7 @@ def loop_crossing_gains(G1, tau, omega_max: float, *, num_grid: int = 4000):
     if tau < 0:
         raise ValueError("tau must be >= 0")
     omega_max = _real_scalar(omega_max, "omega_max", positive=True)
+    num_grid = _checks.integer(num_grid, "num_grid", lo=2, hi=_checks.MAX_SAMPLES)
     w = np.linspace(0, omega_max, num_grid + 1)[1:]
     G, _ = _G_and_logder(num, den, 1j * w)
     ph = np.unwrap(np.angle(-G))
@@ -423,6 +430,10 @@ def loop_crossing_curves(G1, omega, *, tau_max: float, gain_sign: int = 1, k_max
     phi = phi - 2 * np.pi * np.floor(phi[0] / (2 * np.pi))
     m_lo = int(np.floor(np.min(-phi) / (2 * np.pi)))
     m_hi = int(np.ceil(np.max((omega * tau_max - phi) / (2 * np.pi))))
+    if (m_hi - m_lo + 1) * omega.size > _checks.MAX_SAMPLES:
+        raise ValueError(f"tau_max={tau_max:g} over this omega grid gives {m_hi - m_lo + 1} "
+                         f"curves of {omega.size} points; at most {_checks.MAX_SAMPLES} points "
+                         "(_checks.MAX_SAMPLES): lower tau_max or use a coarser grid")
     curves = []
     for m in range(m_lo, m_hi + 1):
         tau = (phi + 2 * np.pi * m) / omega
