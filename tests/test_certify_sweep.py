@@ -12,8 +12,10 @@ generic scalar loops.  A certified answer must be right:
   ``stable`` only when no true root has Re s >= 0;
 * count_roots certified: count <= true count right of re_min <= count + on_boundary.
 
-56 systems (8 of each family) always; DELAYSTAB_SWEEP=1000 (or any number) for the full sweep
-(slow: about a second per system).
+A proven cluster (``Spectrum.clusters``) must hold exactly its count of true roots.
+
+70 systems (10 of each family) always; DELAYSTAB_SWEEP=1050 (or any number) for the full sweep
+(about 0.3 s per system on a loaded machine; run for the 0.2 release: 1050 systems, 0 wrong).
 """
 import math
 import os
@@ -24,7 +26,7 @@ import pytest
 
 import delaystab as ds
 
-N_SYSTEMS = int(os.environ.get("DELAYSTAB_SWEEP", "56"))
+N_SYSTEMS = int(os.environ.get("DELAYSTAB_SWEEP", "70"))
 mp.mp.dps = 40
 
 
@@ -117,6 +119,16 @@ def check_one(seed):
         for t in right:
             d = np.abs(sp.roots - complex(t))
             assert np.any(d <= sp.error_bounds), (where, complex(t))
+    for cl in sp.clusters:
+        if not cl.certified:
+            continue
+        # a proven cluster holds exactly its count of true roots (the symmetric box of a real
+        # cluster its conjugates too); members lie in the box
+        x0, x1, y0, y1 = cl.box
+        inside = sum(1 for r in roots if x0 <= float(mp.re(r)) <= x1 and (
+            y0 <= float(mp.im(r)) <= y1 or (cl.symmetric and y0 <= -float(mp.im(r)) <= y1)))
+        if cl.box[0] > gmin:
+            assert inside == cl.count, (where, cl, inside)
     if sp.stability_certified:
         n_true = int(np.count_nonzero(re > 0))
         assert sp.n_unstable <= n_true <= sp.n_unstable + sp.n_undecided, (where, n_true)

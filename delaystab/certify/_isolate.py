@@ -32,6 +32,7 @@ from ._flint import abs_lb, abs_ub, acb, flint
 from ._system import _as_system, charfun
 
 _MAX_DEPTH = 24          # subdivision levels of a cluster box
+_SHRINK_BALL_STATES = 16  # ball arithmetic in the final shrinking of an inclusion up to this n
 
 
 @dataclass
@@ -652,19 +653,21 @@ def _shrink(cf, inc, budget):
             else _box_of(w, half, 0.0)
         if not ns and nb[2] <= 0:
             break
-        (ok, k, _), = _count(cf, [nb], budget)
+        # ball arithmetic costs O(n^3) ball operations per segment (~0.3 s at n = 60): a
+        # tighter box is worth it only for small systems
+        (ok, k, _), = _count(cf, [nb], budget, ball=cf.n <= _SHRINK_BALL_STATES)
         if not (ok and k == 1):
             break
         best = Inclusion(w, _radius(nb, w), 1, True, nb, ns, inc.members)
     return best
 
 
-def _count(cf, boxes, budget):
+def _count(cf, boxes, budget, ball: bool = True):
     """Certified box counts: a floating pass for all boxes, ball arithmetic (quick) only for
-    the boxes floating point could not certify."""
+    the boxes floating point could not certify (``ball=False``: those stay uncertified)."""
     res = count_boxes(cf, boxes, budget, ball=False)
     redo = [i for i, (ok, _, _) in enumerate(res) if not ok]
-    if redo:
+    if redo and ball:
         again = count_boxes(cf, [boxes[i] for i in redo], budget, ball=True)
         for i, r in zip(redo, again):
             res[i] = r
