@@ -140,7 +140,10 @@ class Spectrum:
 
     @property
     def marginal(self) -> bool:
-        """Proven: no root in Re s > 0, but some on (or undecidably close to) the imaginary axis."""
+        """Not stable and not proven unstable: no root is proven in Re s > 0, and ``n_undecided``
+        roots lie on the imaginary axis or within the proven band around it (a box or band that
+        straddles the axis; their side is not decided, e.g. a root at 0 or a cluster across the
+        axis).  Never True together with ``stable``."""
         return (self.stability_certified and self.n_unstable == 0
                 and (self.n_undecided > 0 or self.on_boundary.size > 0))
 
@@ -150,7 +153,8 @@ class Spectrum:
     def __repr__(self) -> str:
         r = ", ".join(f"{z.real:.6g}{z.imag:+.6g}j" for z in self.roots[:6])
         more = " ..." if len(self.roots) > 6 else ""
-        state = "stable" if self.stable else ("marginal" if self.marginal else "unstable")
+        state = ("stable" if self.stable else "marginal" if self.marginal else
+                 "unstable" if self.stability_certified else "stability not certified")
         return (f"<Spectrum {state}: abscissa={self.abscissa:.6g}, n_unstable={self.n_unstable}, "
                 f"N={self.N}, certified={self.certified}, roots=[{r}{more}]>")
 
@@ -300,10 +304,13 @@ def _initial_N(dde: LinearDDE, K: int) -> int:
 
     Chebyshev interpolation of e^{lambda theta} on [-tau_max, 0] needs N a little above
     |lambda| tau_max / 2, and the K rightmost delay branches are spaced ~2 pi / tau_max apart; the
-    stiff ODE-like modes come from seeds (eig A0), so they need not raise N.  The certified count
-    raises N when this guess misses a root.
+    stiff ODE-like modes come from seeds (eig A0), so they need not raise N.  With few states the
+    K + 2 rightmost roots (gamma is placed between the K-th and the next) lie on (K + 2) / n chains
+    whose imaginary parts reach about pi (K + 2) / (n tau): N ~ 2 (K + 2) / n + 4 (a scalar
+    equation with K = 12: N = 32 instead of 20, which missed the 13th root and cost a second
+    collocation).  The certified count raises N when this guess misses a root.
     """
-    return int(min(max(6 + 1.2 * K, 10), 60))
+    return int(min(max(6 + 1.2 * K, 10, 4 + 2.0 * (K + 2) / max(dde.n, 1)), 60))
 
 
 def _degree_sequence(N0: int, max_N: int):
