@@ -142,7 +142,7 @@ def mp_truth(system, k, dps=40):
         for s0 in ev[:4 * k + 8]:
             try:
                 z = complex(mp.findroot(f, mp.mpc(s0), tol=mp.mpf(10) ** (-dps + 8), maxsteps=80))
-            except (ValueError, ZeroDivisionError):
+            except (ValueError, ZeroDivisionError, TypeError):   # (mpmath's det on a zero pivot)
                 continue
             if not (math.isfinite(z.real) and math.isfinite(z.imag)):
                 continue
@@ -177,8 +177,14 @@ def contenders(system, truth, k):
     im_hi = float(np.max(np.abs(truth.imag)))
     pad = 0.1 * max(1.0, abs(re_lo), im_hi)
     region = (re_lo - pad, re_hi + pad, -(im_hi + pad), im_hi + pad)
-    qp = system if isinstance(system, ds.QuasiPolynomial) else system.quasipolynomial()
     try:
+        qp = system if isinstance(system, ds.QuasiPolynomial) else system.quasipolynomial()
+    except ValueError as exc:        # det Delta's expansion beyond the size limits
+        qp = None
+        out["qpmr"] = f"not run: no quasi-polynomial ({str(exc)[:60]}...)"
+    try:
+        if qp is None:
+            raise LookupError
         import qpmr
         deg = qp.degree
         coefs = np.zeros((len(qp.delays), deg + 1))
@@ -187,6 +193,8 @@ def contenders(system, truth, k):
             coefs[i, :len(asc)] = asc
         delays = np.asarray(qp.delays, dtype=float)
         out["qpmr (region from truth)"] = lambda: qpmr.qpmr(coefs, delays, region=region)[0]
+    except LookupError:
+        pass
     except ImportError:
         out["qpmr"] = "not installed (pip install qpmr)"
     try:

@@ -25,6 +25,7 @@ from . import _checks
 
 __all__ = ["balance_scaling", "balance", "norm_table", "matrix_root_bound", "residual_scale",
            "hadamard_scale", "det_expansion", "expansion_cost", "blas_single", "UNIT_ROUNDOFF",
+           "imag_table", "imag_root_bound",
            "gamma"]
 
 UNIT_ROUNDOFF = 2.0 ** -53      # binary64
@@ -137,6 +138,41 @@ def matrix_root_bound(table, taus, g: float):
     R_best = R_best * (1.0 + 1e-10)
     X_best = X_best + abs(X_best) * 1e-10 + 1e-10 * R_best
     return R_best, X_best
+
+
+def imag_table(mats) -> np.ndarray:
+    """Rows (||(A0 - A0^T)/2||_2, ||A1||_2, .., ||Am||_2) of the given matrices and of their balanced
+    similarity transform, for :func:`imag_root_bound`."""
+    mats = [np.asarray(A, dtype=float) for A in mats]
+    scalings = [np.ones(mats[0].shape[0])]
+    d = balance_scaling(mats)
+    if not np.all(d == 1.0):
+        scalings.append(d)
+    rows = []
+    for d in scalings:
+        sc = [(A * d[None, :]) / d[:, None] for A in mats]
+        rows.append([np.linalg.norm(0.5 * (sc[0] - sc[0].T), 2)]
+                    + [np.linalg.norm(A, 2) for A in sc[1:]])
+    return np.array(rows, dtype=float)
+
+
+def imag_root_bound(table, taus, g: float) -> float:
+    """Y with |Im s| <= Y for every root with Re s >= g (the numerical range).
+
+    A root s has a unit vector v with s = v* (A0 + sum Aj e^{-s tau_j}) v, and Im v* A0 v =
+    v* K v with K = (A0 - A0^T)/(2i) Hermitian, so |Im s| <= ||K||_2 + sum ||Aj||_2 e^{-g tau_j},
+    also after a similarity (the smallest over ``table`` of :func:`imag_table` is kept, inflated
+    for the rounding of the norms).  For a stiff, nearly symmetric A0 this is far below the
+    modulus bound of :func:`matrix_root_bound` (diag(-1e10, -1): about 1 instead of 1e10).
+    Returns inf when e^{-g tau} overflows.
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        w = np.exp(-g * np.asarray(taus, dtype=float))
+        tail = table[:, 1:] @ w if table.shape[1] > 1 else np.zeros(table.shape[0])
+    Y = float(np.min(table[:, 0] + tail))
+    if not math.isfinite(Y):
+        return math.inf
+    return Y * (1.0 + 1e-10) + 1e-300
 
 
 # ---------------------------------------------------------------------------------------------

@@ -210,3 +210,37 @@ def test_tiny_delay_refused_without_lapack_noise(capfd):
         ds.spectrum(ds.LinearDDE([[-1.0]], [(1e-320, [[0.5]])]))
     out, err = capfd.readouterr()
     assert out == "" and "DGEBAL" not in err
+
+
+def test_stiffness_ratio_1e10_is_certified():
+    # det Delta = (s + 1e10) (s + 1 + 0.5 e^{-s}) - e^{-2 s}.  For Re s >= 0,
+    # |s + 1 + 0.5 e^{-s}| >= 1 - 0.5 > 1e-10 >= |e^{-2 s} / (s + 1e10)|: no root there (stable);
+    # the slow roots are those of s = -1 - 0.5 e^{-s} (Lambert W) moved by ~1e-10.
+    sys = ds.LinearDDE(np.diag([-1e10, -1.0]), [(1.0, np.array([[0.0, 1e5], [1e-5, -0.5]]))])
+    sp = ds.spectrum(sys, n_roots=4)
+    assert sp.stability_certified and sp.stable and sp.n_unstable == 0
+    assert sp.certified
+    slow = lambert_roots(-1.0, -0.5, 1.0, (0, -1, 1, -2))
+    listed_within = [min(abs(sp.roots - complex(t))) for t in slow if float(mp.re(t)) > sp.gamma]
+    assert listed_within and max(listed_within) < 1e-8
+    f = lambda s: mp_det(sys, s)           # noqa: E731
+    for z, b in zip(sp.roots, sp.error_bounds):
+        t = mp.findroot(f, mp.mpc(z), tol=mp.mpf(10) ** -30)
+        assert abs(complex(t) - z) <= b
+    c = ds.count_roots(sys, 0.0)
+    assert c.certified and int(c) == 0 and c.on_boundary == 0
+
+
+def test_stiff_unstable_with_a_short_delay():
+    # diag(-1e10, 0.1), tau = 0.01: the slow equation s = 0.1 + 0.05 e^{-0.01 s} (+ ~1e-10) has one
+    # real root near 0.15 right of the axis and no other (Lambert W: branches k != 0 lie far left)
+    sys = ds.LinearDDE(np.diag([-1e10, 0.1]), [(0.01, np.array([[0.0, 1e5], [1e-5, 0.05]]))])
+    truth = lambert_roots(0.1, 0.05, 0.01, range(-40, 40))
+    n_true = sum(1 for r in truth if r.real > 0)
+    assert n_true == 1
+    c = ds.count_roots(sys, 0.0)
+    assert c.certified and int(c) == n_true and c.on_boundary == 0
+    sp = ds.spectrum(sys, n_roots=1)
+    assert sp.stability_certified and sp.n_unstable == 1 and not sp.stable
+    rightmost = max(truth, key=lambda r: float(mp.re(r)))
+    assert abs(sp.roots[0] - complex(rightmost)) < 1e-8

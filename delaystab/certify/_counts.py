@@ -26,12 +26,18 @@ def half_plane_contour(cf: CharFunction, g: float, radius=None, float_limit=math
         raise ValueError(f"re_min={g!r} is too far left: the root bound |s| <= sum ||Aj|| "
                          "e^(-re_min tau_j) is not finite in double precision")
     R = max(R, 1e-300)     # only f = c s^n has R = 0 (handled before)
-    margin = _MARGIN * R
-    H, complete = (R + margin, True) if radius is None else (float(radius), float(radius) > R)
-    Xc = min(H, X + margin)
+    Xb = min(R, X)             # Re s <= min(|s|, X), whatever the height
+    # the height from the smaller of the modulus and the numerical-range bound on |Im s| (a
+    # stiff system: ~1 instead of ~1e10), kept a fair fraction of the width (real roots only:
+    # Y = 0)
+    Y = min(R, cf.imag_bound(g))
+    Hy = min(R, max(Y, _MARGIN * max(Xb - g, abs(Xb), abs(g), 1e-300)))
+    H, complete = (Hy * (1.0 + _MARGIN), True) if radius is None else \
+        (float(radius), float(radius) > Y)
     info = dict(H=H, complete=complete, bound=R)
-    if Xc <= g:            # no root has Re s >= g: it would satisfy Re s <= X < g
+    if Xb < g:             # no root has Re s >= g: it would satisfy Re s <= X < g
         return None, info
+    Xc = Xb + _MARGIN * max(Xb - g, Y, abs(Xb), 1e-300)
     if H * cf.tau_single / math.pi > float_limit:
         raise BudgetExceeded
     return Contour(rectangle_sides(cf, g, Xc, 0.0, H, half=True), half=True), info

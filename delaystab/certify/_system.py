@@ -21,8 +21,8 @@ import numpy as np
 
 from .. import _checks
 from .._linalg import UNIT_ROUNDOFF as _U
-from .._linalg import (balance_scaling, det_expansion, expansion_cost, matrix_root_bound,
-                       norm_table)
+from .._linalg import (balance_scaling, det_expansion, expansion_cost, imag_root_bound,
+                       imag_table, matrix_root_bound, norm_table)
 from ..systems import LinearDDE, QuasiPolynomial, as_dde
 from ._expansion import Expansion
 from ._flint import acb, arb, flint
@@ -37,7 +37,7 @@ _EXPANSION_MAX_TERMS = 4000        # (n+1)^(m+1) coefficient tensor
 class CharFunction:
     """f(s) = det Delta(s) (``kind = "dde"``) or a retarded quasi-polynomial (``"qp"``)."""
 
-    def __init__(self, kind, n, base_arb, expansion=None, matrix=None, norms=None):
+    def __init__(self, kind, n, base_arb, expansion=None, matrix=None, norms=None, imag=None):
         self.kind, self.n = kind, n
         self.base_arb = list(base_arb)
         self.base = np.array([float(b.mid()) for b in self.base_arb])
@@ -45,6 +45,7 @@ class CharFunction:
         self.expansion, self.matrix = expansion, matrix
         self.floats = [e for e in (expansion, matrix) if e is not None]
         self._norms = norms
+        self._imag = imag
 
     # -- ball evaluation -------------------------------------------------------------------
     def ball(self, mid, O, prec: int):
@@ -78,6 +79,12 @@ class CharFunction:
             Rm, Xm = matrix_root_bound(self._norms[0], self._norms[1], g)
             R, X = min(R, Rm), min(X, Xm)
         return R, min(X, R)
+
+    def imag_bound(self, g: float) -> float:
+        """Proven |Im s| <= Y for all roots with Re s >= g (inf when not available)."""
+        if self._imag is None:
+            return math.inf
+        return imag_root_bound(self._imag, self._norms[1], g)
 
     def is_trivial(self) -> bool:
         """f = c s^n exactly (no matrix entries / only the principal monomial): all roots at 0."""
@@ -160,7 +167,9 @@ def _build_dde(dde: LinearDDE) -> CharFunction:
                      else _float_expansion(mats, base_arb))
     matrix = MatrixEvaluator(mats, base_arb)
     norms = (norm_table(mats), np.asarray(dde.taus, dtype=float))
-    return CharFunction("dde", n, base_arb, expansion, matrix, norms)
+    # the imaginary-part bound from the exact matrices only (a quasi-polynomial's companion
+    # realisation is rounded)
+    return CharFunction("dde", n, base_arb, expansion, matrix, norms, imag_table(mats))
 
 
 def _terms_of(T, n, m):
