@@ -90,17 +90,21 @@ def balance(dde):
 # ---------------------------------------------------------------------------------------------
 # Root bounds
 # ---------------------------------------------------------------------------------------------
-def norm_table(mats) -> np.ndarray:
-    """Rows (||A0||, mu(A0), ||A1||, .., ||Am||) for the 1-, 2-, inf-norms of the given matrices and
-    of their balanced similarity transform (independent of re_min: compute once per system)."""
+def _similar_sets(mats):
+    """The matrices as given and, when it differs, their balanced similarity D^{-1} Aj D."""
     mats = [np.asarray(A, dtype=float) for A in mats]
     scalings = [np.ones(mats[0].shape[0])]
     d = balance_scaling(mats)
     if not np.all(d == 1.0):
         scalings.append(d)
+    return [[(A * d[None, :]) / d[:, None] for A in mats] for d in scalings]
+
+
+def norm_table(mats) -> np.ndarray:
+    """Rows (||A0||, mu(A0), ||A1||, .., ||Am||) for the 1-, 2-, inf-norms of the given matrices and
+    of their balanced similarity transform (independent of re_min: compute once per system)."""
     rows = []
-    for d in scalings:
-        sc = [(A * d[None, :]) / d[:, None] for A in mats]
+    for sc in _similar_sets(mats):
         A0 = sc[0]
         dg = np.diag(A0)
         for ord_ in (1, 2, np.inf):
@@ -143,14 +147,8 @@ def matrix_root_bound(table, taus, g: float):
 def imag_table(mats) -> np.ndarray:
     """Rows (||(A0 - A0^T)/2||_2, ||A1||_2, .., ||Am||_2) of the given matrices and of their balanced
     similarity transform, for :func:`imag_root_bound`."""
-    mats = [np.asarray(A, dtype=float) for A in mats]
-    scalings = [np.ones(mats[0].shape[0])]
-    d = balance_scaling(mats)
-    if not np.all(d == 1.0):
-        scalings.append(d)
     rows = []
-    for d in scalings:
-        sc = [(A * d[None, :]) / d[:, None] for A in mats]
+    for sc in _similar_sets(mats):
         rows.append([np.linalg.norm(0.5 * (sc[0] - sc[0].T), 2)]
                     + [np.linalg.norm(A, 2) for A in sc[1:]])
     return np.array(rows, dtype=float)
