@@ -304,13 +304,10 @@ def _initial_N(dde: LinearDDE, K: int) -> int:
 
     Chebyshev interpolation of e^{lambda theta} on [-tau_max, 0] needs N a little above
     |lambda| tau_max / 2, and the K rightmost delay branches are spaced ~2 pi / tau_max apart; the
-    stiff ODE-like modes come from seeds (eig A0), so they need not raise N.  With few states the
-    K + 2 rightmost roots (gamma is placed between the K-th and the next) lie on (K + 2) / n chains
-    whose imaginary parts reach about pi (K + 2) / (n tau): N ~ 2 (K + 2) / n + 4 (a scalar
-    equation with K = 12: N = 32 instead of 20, which missed the 13th root and cost a second
-    collocation).  The certified count raises N when this guess misses a root.
+    stiff ODE-like modes come from seeds (eig A0), so they need not raise N.  The certified count
+    raises N when this guess misses a root.
     """
-    return int(min(max(6 + 1.2 * K, 10, 4 + 2.0 * (K + 2) / max(dde.n, 1)), 60))
+    return int(min(max(6 + 1.2 * K, 10), 60))
 
 
 def _degree_sequence(N0: int, max_N: int):
