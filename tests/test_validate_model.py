@@ -10,7 +10,7 @@ import delaystab as ds
 from delaystab.plotting._result import PlotResult
 from delaystab.validate import (ModelValidation, check_model, check_spectrum, compare_small_signal,
                                 compare_with_spectrum)
-from delaystab.validate._small_signal import SMALL_SIGNAL_TOL
+from delaystab.validate._small_signal import _FALL, _NOISE, SMALL_SIGNAL_TOL
 from delaystab.validate._spectrum import RESIDUAL_TOL, ROOT_TOL
 
 
@@ -33,6 +33,74 @@ def test_every_paper_model_is_confirmed_twice_with_margin(name):
     np.testing.assert_allclose(a.spectrum_check.refined[0], b.spectrum_check.refined[0], rtol=1e-7)
     d = json.loads(json.dumps(a.to_dict(), allow_nan=False))
     assert d["verdict"] == "confirmed" and d["model"] == name
+
+
+def _growth_of_peaks(res, state, t_a, t_b):
+    """Growth rate of a free oscillation from the peaks of |x| (least squares on log |peak| vs t):
+    a measurement of the simulated response that knows nothing of the spectrum."""
+    t = np.linspace(t_a, t_b, 20001)
+    x = np.abs(res.sol(t)[state])
+    k = np.flatnonzero((x[1:-1] > x[:-2]) & (x[1:-1] >= x[2:])) + 1
+    return np.polyfit(t[k], np.log(x[k]), 1)[0]
+
+
+@pytest.mark.parametrize("name", ds.models.names())
+def test_every_paper_model_is_confirmed_at_its_default_preset(name):
+    # the defaults of issue 12: the loaded aileron (mhs and ehs-valve-delay unstable at their
+    # default delays: a growing oscillation near the load resonance), the seal-friction rod for
+    # ehs-two-delays; the truth of the stability is the certified spectrum, computed here
+    m = ds.models.get(name)
+    assert m.preset == ("seal" if name == "ehs-two-delays" else "aileron")
+    sp = ds.spectrum(m.linear_dde())
+    assert sp.certified and not sp.marginal
+    v = check_model(m)
+    assert v.verdict == "confirmed", v.reason
+    c = v.spectrum_check
+    assert c.stable_predicted is sp.stable and c.stable_simulated is sp.stable
+    # margins: the thresholds sit >= 100x above what the runs give
+    assert max(c.residual, c.tail_residual) <= RESIDUAL_TOL / 100, c.reason
+    assert c.refined_index[0] == 0 and c.root_errors[0] <= ROOT_TOL / c.weights[0] / 100, c.reason
+    z0 = complex(sp.roots[0])
+    assert abs(complex(c.refined[0]) - z0) <= 1e-7 * abs(z0)
+    if v.small_signal is not None:
+        # the small-signal differences are physics (second order in the step), known to ~rtol:
+        # their margins are the tolerance and the fall (measured: 9.1e-3 .. 3.0e-2, the seal
+        # friction's small linear range the largest; falls 8.9 .. 9.7x for a 10x smaller step)
+        ss = v.small_signal
+        e1, e2 = ss.max_relative_error[-2:]
+        assert ss.passed and e2 <= 0.65 * SMALL_SIGNAL_TOL, ss.reason
+        assert max(e1, e2) <= _NOISE / 100 or e1 / e2 >= 2 / _FALL, ss.reason   # linear, or second order
+        assert ss.residual is None and ss.drift <= 1e-8
+    if not sp.stable:
+        # a growing oscillation, confirmed as unstable: its growth measured on the peaks of the
+        # simulated position agrees with the certified rightmost pair
+        assert sp.n_unstable == 2 and z0.real > 1 and abs(z0.imag) > 100
+        t_a, t_b = c.t_window
+        rate = _growth_of_peaks(c.simulation, 0, 0.5 * (t_a + t_b), t_b)
+        assert rate == pytest.approx(z0.real, rel=0.05)
+        assert "Spectrum NOT" not in v.reason and v.to_dict()["spectrum_check"]["stable_simulated"] is False
+
+
+def test_a_sliding_operating_point_with_a_spring_is_not_confirmed_and_says_why():
+    # ehs-two-delays on the aileron: steady sliding at v0 against the aerodynamic spring is no
+    # solution of the model (the spring force k x1 grows along x1 = v0 t while the pressures are
+    # held): check_model says so instead of "drifts"; truth: the residual of the declared
+    # trajectory in the force balance is x2' = 0 against (S (x3 - x4) - k x1 - ...)/m, i.e.
+    # k_spring v0 t / m (the terms that do not move cancel at t = 0)
+    m = ds.models.get("ehs-two-delays", preset="aileron")
+    p = m.parameters
+    assert p["k_spring"] > 0 and p["v0"] > 0
+    v = check_model(m)
+    assert v.verdict == "not confirmed" and v.spectrum_check.passed, v.reason
+    r = v.small_signal.residual
+    assert r["state"] == "x2" and r["scaled_at_0"] < 1e-12
+    assert r["value"] == pytest.approx(p["k_spring"] * p["v0"] * r["t"] / p["m"], rel=1e-6)
+    assert r["t"] == pytest.approx(v.spectrum_check.t_window[1])
+    assert "is not a solution of the nonlinear model" in v.reason and "stationary at t = 0 only" in v.reason
+    assert "cannot be confirmed" in v.reason and v.small_signal.steps == ()
+    # the same model without the spring (the seal rod) slides steadily: the residual is rounding
+    seal = check_model(ds.models.get("ehs-two-delays"), small_signal=True)
+    assert seal.small_signal.residual is None and seal.small_signal.drift <= 1e-8
 
 
 @pytest.mark.parametrize("name", ["ehs-primary", "mhs-primary"])

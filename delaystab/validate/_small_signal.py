@@ -18,7 +18,7 @@ from .._json import jsonable
 from ..simulate import SimulationResult, simulate, step_input
 
 __all__ = ["SmallSignalComparison", "compare_small_signal", "SmallSignalCheck", "check_small_signal",
-           "reference_trajectory"]
+           "reference_trajectory", "operating_point_residual"]
 
 SMALL_SIGNAL_TOL = 0.05   # relative difference at the smaller step
 _FALL = 0.3               # 10x smaller step: the difference must fall at least ~3x (10x if quadratic)
@@ -227,6 +227,9 @@ class SmallSignalCheck:
         The largest step tried at which the linearisation holds (None if at none).
     comparisons : list of SmallSignalComparison
         One per step.
+    residual : dict or None
+        When the declared operating point is not a solution of the model: where and by how much
+        (``operating_point_residual``); ``drift`` is then its scaled value, and nothing was run.
     """
 
     passed: bool
@@ -236,6 +239,7 @@ class SmallSignalCheck:
     drift: float = 0.0
     linear_range: float | None = None
     comparisons: list = field(default_factory=list, repr=False)
+    residual: dict | None = None
 
     def to_dict(self) -> dict:
         """Plain JSON-able data (``delaystab._json`` rules).
@@ -246,7 +250,61 @@ class SmallSignalCheck:
         """
         return jsonable({"passed": self.passed, "reason": self.reason, "steps": self.steps,
                          "max_relative_error": self.max_relative_error, "drift": self.drift,
-                         "linear_range": self.linear_range, "per_state": [c.to_dict() for c in self.comparisons]})
+                         "linear_range": self.linear_range, "residual": self.residual,
+                         "per_state": [c.to_dict() for c in self.comparisons]})
+
+
+def operating_point_residual(system, t_end, n=51) -> dict:
+    """How far the declared operating-point trajectory is from being a solution of the system.
+
+    On h(t) (``reference_trajectory``) the residual r(t) = h'(t) - rhs(t, h(t), h(t - tau_j)) is
+    evaluated at ``n`` times in [0, t_end] (h' by central differences); it is scaled by each
+    state's ``x_scale`` over the window (|r| t_end / x_scale: the drift it would cause).
+
+    Parameters
+    ----------
+    system : NonlinearDDE
+        A model's ``nonlinear_system(reference=0.0)``.
+    t_end : float
+        Length of the window (s).
+    n : int
+        Evaluation times.
+
+    Returns
+    -------
+    dict
+        {"scaled": largest scaled residual, "state": its state, "index", "t": where, "value": the
+        residual there (state units per s), "scaled_at_0": the largest scaled residual at t = 0}.
+    """
+    ref = reference_trajectory(system)
+    xs = np.asarray(system.x_scale if system.x_scale is not None else np.ones(system.n), dtype=float)
+    delays = tuple(system.delays)
+    dt = 1e-6 * t_end
+    best = {"scaled": 0.0, "state": system.state_names[0], "index": 0, "t": 0.0, "value": 0.0, "scaled_at_0": 0.0}
+    for t in np.linspace(0.0, t_end, n):
+        xd = np.array([ref(t - d) for d in delays]).reshape(len(delays), system.n)
+        r = (ref(t + dt) - ref(t - dt)) / (2 * dt) - np.asarray(system.rhs(t, ref(t), xd), dtype=float)
+        sc = np.abs(r) * t_end / xs
+        k = int(np.argmax(sc))
+        if t == 0.0:
+            best["scaled_at_0"] = float(sc[k])
+        if sc[k] > best["scaled"]:
+            best.update(scaled=float(sc[k]), state=system.state_names[k], index=k, t=float(t), value=float(r[k]))
+    return best
+
+
+def _not_a_solution(res, system, t_end) -> str:
+    """The sentence of a declared operating point the model does not follow (``operating_point_residual``)."""
+    name = res["state"]
+    what = (system.meta or {}).get("operating_point")
+    s = (f"the declared operating point{f' ({what})' if what else ''} is not a solution of the nonlinear model: "
+         f"on it the model's {name}' differs from the trajectory's by {res['value']:.3g} ({name} units per s) "
+         f"at t = {res['t']:.3g} s ({res['scaled']:.2e} of the scale of {name} over {t_end:.3g} s)")
+    if res["scaled_at_0"] <= 1e-3 * res["scaled"]:
+        s += (" -- it vanishes at t = 0 and grows along the trajectory, so the operating point is stationary at "
+              "t = 0 only (a force growing along it, e.g. a spring while the piston slides at constant velocity)")
+    return (s + "; a time-invariant linearisation describes no solution of the model there, so it cannot be "
+            "confirmed by simulation")
 
 
 def _drift(model, ov, t_end, rtol, method, xs):
@@ -264,9 +322,12 @@ def check_small_signal(model, t_end, *, parameters=None, amplitude=0.1, rtol=1e-
                        n_samples=301, max_tries=5) -> SmallSignalCheck:
     """Compare the nonlinear model with its linearisation at a small step and smaller ones.
 
-    First the model is left alone on its operating point: if it drifts (by more than 1e-6 of a
-    state's scale), the operating point is not a solution of the nonlinear model and nothing
-    else is compared.  Then the steps s, s/10, s/100, ... are tried until the difference falls
+    First the declared operating-point trajectory is put into the model's right-hand side
+    (``operating_point_residual``): if it is not a solution (a residual that would move a state by
+    more than 1e-6 of its scale over the window), the reason says which state, by how much and
+    when, and nothing is run.  Then the model is left alone on its operating point: if it drifts
+    (by more than 1e-6 of a state's scale), the operating point is not a solution of the
+    nonlinear model and nothing else is compared.  Then the steps s, s/10, s/100, ... are tried until the difference falls
     with the step into the tolerance: a correct linearisation has a difference of second order
     in the step; the step where that starts bounds the linear range (friction near a slow
     sliding velocity has a small one).
@@ -303,6 +364,10 @@ def check_small_signal(model, t_end, *, parameters=None, amplitude=0.1, rtol=1e-
     dde = model.linear_dde(**ov)
     nl0 = model.nonlinear_system(reference=0.0, **ov)
     xs = np.asarray(nl0.x_scale if nl0.x_scale is not None else np.ones(dde.n), dtype=float)
+    resid = operating_point_residual(nl0, t_end)
+    if resid["scaled"] > _DRIFT:
+        return SmallSignalCheck(False, _not_a_solution(resid, nl0, t_end),
+                                (), (), drift=resid["scaled"], residual=resid)
     drift, worst = _drift(model, ov, t_end, rtol, method, xs)
     if drift > _DRIFT:
         return SmallSignalCheck(False, f"without any input the nonlinear model leaves its operating point by "
