@@ -295,7 +295,10 @@ def plot_step_metrics(metrics, ax=None, *, unit=None):
                    label=f"rise {100 * lo:g}–{100 * hi:g} %: {m.rise_time:.4g} s")
     ax.set_xlabel("t [s]")
     ax.set_ylabel(_label(m.output, unit))
-    ax.set_title(f"overshoot {100 * m.overshoot:.3g} %, steady-state error {m.steady_state_error:.3g}")
+    title = f"overshoot {100 * m.overshoot:.3g} %, steady-state error {m.steady_state_error:.3g}"
+    if not getattr(m, "settled", True):
+        title += " (not settled by the end of the run)"
+    ax.set_title(title)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize="small")
     fig.tight_layout()

@@ -7,6 +7,13 @@
 outside a band of 2 % of the move around the final value; the overshoot is the peak beyond the
 final value relative to the move; the steady-state error is reference - final value.  Crossing
 times are located on the dense solution (not at samples).
+
+The final value is the given one (``final_value=``, e.g. the DC gain of the linearisation), else
+that of the run: the centre of its last oscillation when the run has settled (the sample at the
+end is off by the tail's amplitude), the output at the end otherwise.  A run too short to settle -- a lightly damped loop such as
+the aileron EHS (zeta = 0.012: the 2 % band takes ~3 s) -- has no settling time (None) and says
+so in ``notes``; its end value is then no steady state, so the rise and overshoot measured
+against it are not the settled response's, and the note says that too.
 """
 from __future__ import annotations
 
@@ -31,7 +38,9 @@ class StepMetrics:
     output : str
         The state measured.
     initial_value, final_value : float
-        The output at the step and at the end of the run.
+        The output at the step, and the final value: the given one, else the centre of the settled
+        tail's last oscillation (its end value if it does not oscillate), else the output at the
+        end of the run.
     reference : float or None
         The commanded final value, when given.
     rise_time : float or None
@@ -58,6 +67,9 @@ class StepMetrics:
         Time of the step (s).
     t, y : ndarray
         The resampled response (for ``plot``).
+    notes : list of str
+        What the figures cannot say: a run that has not settled (and, without a given final value,
+        that the figures are measured against the value at the end of the run).
     """
 
     output: str
@@ -77,6 +89,7 @@ class StepMetrics:
     t_step: float = 0.0
     t: np.ndarray | None = field(default=None, repr=False)
     y: np.ndarray | None = field(default=None, repr=False)
+    notes: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         """Plain JSON-able data (``delaystab._json`` rules), without the time series.
@@ -123,8 +136,19 @@ def _first_crossing(f, tt, yy, level, sign):
     return brentq(lambda q: f(q) - level, tt[k - 1], tt[k], xtol=1e-13 * max(1.0, abs(tt[k])))
 
 
-def step_metrics(result, output=0, *, reference=None, t_step=0.0, rise=(0.1, 0.9), settling_band=0.02,
-                 n_samples=4001) -> StepMetrics:
+def _tail_centre(y):
+    """Midpoint of the last local maximum and minimum of a settled tail (its end value if it does
+    not oscillate): within (1 - decay per half period) / 2 of the tail's amplitude of the final value."""
+    inner = y[1:-1]
+    mx = np.flatnonzero((inner > y[:-2]) & (inner >= y[2:]))
+    mn = np.flatnonzero((inner < y[:-2]) & (inner <= y[2:]))
+    if not (mx.size and mn.size):
+        return float(y[-1])
+    return 0.5 * float(inner[mx[-1]] + inner[mn[-1]])
+
+
+def step_metrics(result, output=0, *, reference=None, final_value=None, t_step=0.0, rise=(0.1, 0.9),
+                 settling_band=0.02, n_samples=4001) -> StepMetrics:
     """Rise time, settling time, overshoot and steady-state error of a simulated step response.
 
     Parameters
@@ -136,6 +160,11 @@ def step_metrics(result, output=0, *, reference=None, t_step=0.0, rise=(0.1, 0.9
     reference : float, optional
         The commanded final value of the output (e.g. r / kT for the EHS); gives the steady-state
         error.
+    final_value : float, optional
+        The output's final value when it is known (the DC gain of the linearisation, the
+        equilibrium for this reference): the move, the rise levels, the overshoot and the
+        settling band refer to it.  Default: from the run (right only for a run long enough to
+        settle; ``notes`` says when it is not).
     t_step : float
         Time of the step (s); times are measured from it.
     rise : (float, float)
@@ -177,6 +206,8 @@ def step_metrics(result, output=0, *, reference=None, t_step=0.0, rise=(0.1, 0.9
     n_samples = _checks.integer(n_samples, "n_samples", lo=3)
     if reference is not None:
         reference = _checks.real(reference, "reference")
+    if final_value is not None:
+        final_value = _checks.real(final_value, "final_value")
     t = np.asarray(result.t, dtype=float)
     if not (t.size and t[0] <= t_step < t[-1]):
         raise ValueError(f"t_step must lie within the run [{t[0] if t.size else 0:g}, "
@@ -185,19 +216,39 @@ def step_metrics(result, output=0, *, reference=None, t_step=0.0, rise=(0.1, 0.9
     tt = np.linspace(t_step, t[-1], n_samples)
     sol = getattr(result, "sol", None)
     yy = sol(tt)[i] if callable(sol) else np.interp(tt, t, np.asarray(result.x)[i])
-    y0, yf = float(yy[0]), float(yy[-1])
+    y0 = float(yy[0])
+    yf = float(yy[-1]) if final_value is None else final_value
     move = yf - y0
     if move == 0 or not np.isfinite(move):
         raise ValueError(f"the output {result.state_names[i]!r} does not move (or is not finite): no step figures")
+    band = settling_band * abs(move)
+    outside = np.abs(yy - yf) > band
+    tail = int(0.75 * tt.size)
+    settled = not np.any(outside[tail:])
+    if settled and final_value is None:
+        # a settled tail that still oscillates: its centre, not the sample at the end (which sits
+        # up to the tail's amplitude off: a whole period of settling time at zeta = 0.012)
+        yf = _tail_centre(yy[tail:])
+        move = yf - y0
+        band = settling_band * abs(move)
+        outside = np.abs(yy - yf) > band
+        settled = not np.any(outside[tail:])
     sgn = np.sign(move)
     t_lo = _first_crossing(f, tt, yy, y0 + lo * move, sgn)
     t_hi = _first_crossing(f, tt, yy, y0 + hi * move, sgn)
     rise_time = None if t_lo is None or t_hi is None else t_hi - t_lo
-    band = settling_band * abs(move)
-    outside = np.abs(yy - yf) > band
-    settled = not np.any(outside[int(0.75 * tt.size):])
+    notes = []
     if not settled:
         settling_time = None
+        dev = float(np.max(np.abs(yy[tail:] - yf)) / abs(move))
+        note = (f"not settled by the end of the run (t = {tt[-1] - t_step:.4g} s after the step): over its last "
+                f"quarter the output is up to {dev:.3g} of the move from the final value, outside the "
+                f"{settling_band:.3g} band, so there is no settling time")
+        if final_value is None:
+            note += ("; the final value is the output at the end of the run, not a steady state, so the rise "
+                     "time and the overshoot are measured against it and are not the settled response's "
+                     "(pass final_value= when it is known, or run longer)")
+        notes.append(note)
     elif not np.any(outside):
         settling_time = 0.0
     else:
@@ -217,7 +268,7 @@ def step_metrics(result, output=0, *, reference=None, t_step=0.0, rise=(0.1, 0.9
                        rise_levels=(lo, hi), settling_time=settling_time, settling_band=settling_band,
                        settled=bool(settled), overshoot=overshoot, peak=peak, peak_time=t_peak - t_step,
                        steady_state_error=(reference - yf) if reference is not None else float("nan"),
-                       t_step=t_step, t=tt, y=yy)
+                       t_step=t_step, t=tt, y=yy, notes=notes)
 
 
 # ---------------------------------------------------------------------------------------------
