@@ -30,3 +30,16 @@ def close_figures():
     import matplotlib.pyplot as plt
     yield
     plt.close("all")
+
+
+@pytest.fixture
+def sigint_default():
+    """SIGINT raises KeyboardInterrupt in this test even when the suite was started with SIGINT
+    ignored (a background job of a non-interactive shell, as CI may start it: Python then keeps
+    SIG_IGN and a Ctrl-C test would see nothing)."""
+    import signal
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)

@@ -134,7 +134,9 @@ def test_ctrl_c_during_report_all_stops_promptly_and_writes_nothing_more(tmp_pat
     the forked workers inherit, so the test exercises the CLI's pool, not the analyses)."""
     out = tmp_path / "r"
     code = (
-        "import sys, time\n"
+        "import signal, sys, time\n"
+        # the suite may run with SIGINT ignored (a background job): give the CLI a live Ctrl-C
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
         "import delaystab.report as rep\n"
         "from delaystab.report.content import Paragraph, Report, Section\n"
         "def slow_build(model, overrides=None, resolution='low', **kw):\n"

@@ -114,7 +114,7 @@ def test_checkpoint_resumes_after_an_interrupt_in_the_callback(local, tmp_path):
     _same(local, r)
 
 
-def test_sigint_cancels_pending_chunks(tmp_path):
+def test_sigint_cancels_pending_chunks(tmp_path, sigint_default):
     fam = _Flaky()
     calls_at_signal = []
 
