@@ -96,6 +96,9 @@ def test_every_paper_model_is_confirmed_by_simulation(reports):
         if name == "ehs-two-delays":   # steady sliding: no step figures, and it says why
             assert s["step"] is None and "sliding" in s["missing"]["step"]
             continue
+        if s["stable"] is False:       # no step figures of an unstable loop, and it says why
+            assert s["step"] is None and "unstable" in s["missing"]["step"], name
+            continue
         st = s["step"]
         assert st["rise_time"] > 0, name
         if not s["stable"]:      # a growing oscillation (mhs, ehs-valve-delay on the aileron) never settles

@@ -95,6 +95,10 @@ def run(args) -> int:
         f"stable cells: {frac * 100:.1f}%; max unstable roots in the window: "
         f"{int(nu.max()) if nu.size else 0}; boundary curves: {len(chart.boundaries)}"
         + (f"; FAILED cells: {int(failed.sum())}" if failed.any() else ""))
+    if isinstance(model, _models.HydraulicModel) and not args.position_loop:
+        say(args, "colour: the abscissa of all modes, whose stable part the decoupled mean-pressure "
+                  "(leakage) mode caps; --position-loop charts the position loop alone (same "
+                  "crossing curves)")
     written = [p for p in (args.output, args.json, args.npz) if p]
     say(args, "wrote " + ", ".join(written) if written else
         "(no output file: use -o chart.png, --json FILE or --npz FILE to save the chart)")

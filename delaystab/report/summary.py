@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 
+from .context import NotApplicable
 from .delaywindow import window_text
 
 __all__ = ["summary", "SUMMARY_KEYS"]
@@ -103,7 +104,12 @@ def summary(ctx) -> dict:
         out["validation"] = "failed"
         out["validation_reason"] = f"the simulation check could not run: {ctx.error('validation')}"
     st = ctx.optional("step")
-    if st is not None:
+    if st is not None and out["stable"] is False:
+        # the run is evidence (the simulation section shows it), but rise, settling and
+        # overshoot of a loop that is unstable at its operating point describe no design
+        missing["step"] = ("not defined: the loop is unstable at the operating point (the run is "
+                           "shown in the time-simulation section)")
+    elif st is not None:
         sm = st[1]
         out["step"] = {"rise_time": sm.rise_time, "settling_time": sm.settling_time,
                        "overshoot": _finite(sm.overshoot),
@@ -112,6 +118,8 @@ def summary(ctx) -> dict:
                                 "rod_travel_m": sm.reference},
                        "t_end": float(st[0].t[-1])}
     elif ctx.error("step") is not None:  # failed or not applicable: say why
-        missing["step"] = f"step response: {ctx.error('step')}"
+        err = ctx.error("step")
+        missing["step"] = (f"not applicable: {err}" if isinstance(err, NotApplicable)
+                           else f"failed: {err}")
     out["missing"] = {k: v for k, v in missing.items() if out.get(k) is None}
     return out

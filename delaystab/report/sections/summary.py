@@ -128,10 +128,12 @@ def _items(ctx, s) -> list:
                       + (f" at ω = {fnum(s['peak_sensitivity_omega'], 4)} rad/s"
                          if s.get("peak_sensitivity_omega") else "")))
     st = s.get("step")
+    label = ("step response (rod, 1 mm)" if ctx.paper_model else
+             f"step response ({fnum(ctx.small_step, 3)} {ctx.model.input_unit})".replace(" )", ")"))
     if st:
-        items.append(("step response (rod, 1 mm)" if ctx.paper_model else
-                      f"step response ({fnum(ctx.small_step, 3)} {ctx.model.input_unit})".replace(" )", ")"),
-                      _step_text(st)))
+        items.append((label, _step_text(st)))
+    elif s["missing"].get("step"):
+        items.append((label, s["missing"]["step"]))
     items.append(("spectral abscissa (rightmost root of all modes)",
                   f"{fnum(s['abscissa'], 6)} 1/s" + (f" — {s['abscissa_mode']}"
                                                      if s.get("abscissa_mode") else "")
@@ -226,7 +228,7 @@ def _equivalent(ctx) -> str:
                 "resonance): no primary model (7) is equivalent to it, and Prop. 2 does not "
                 "describe where it loses stability.")
     alpha = e.get("alpha")
-    return (f" The equivalent primary model (primary_equivalent()) has k = ωc = {fnum(e['k'], 5)} "
+    return (f" The exact split (primary_equivalent()): the primary model with k = ωc = {fnum(e['k'], 5)} "
             f"1/s and τ0 = τ0 + τ + τe = {fnum(1e3 * e['tau0_primary'], 4)} ms (hydromechanical lag "
             f"τ = {fnum(1e3 * e['tau'], 3)} ms of (5)"
             + (f", valve lag τe = {fnum(alpha, 4)} τSV" if alpha is not None else "")
@@ -284,9 +286,8 @@ def _prop2(sec, ctx, s):
                  "servovalve and hydromechanical lags add to the loop delay.")
         if "tauSV" in p and p["tauSV"] > 0:
             alpha = (t_prop - tc) / p["tauSV"]
-            text += (f" Read as the primary model (7), whose τ0 = τ + τe includes the servovalve "
-                     f"as τe = ατSV (6), the exact limit needs α ≈ {fnum(alpha, 3)} (τSV = "
-                     f"{fnum(1e3 * p['tauSV'], 3)} ms).")
+            text += (f" Lumping the whole gap into the servovalve lag τe = ατSV of (6) would "
+                     f"need α ≈ {fnum(alpha, 3)} (τSV = {fnum(1e3 * p['tauSV'], 3)} ms).")
     else:
         text += f"Prop. 2 is conservative here by {fnum(-1e3 * over, 3)} ms."
     text += _equivalent(ctx)
