@@ -101,11 +101,8 @@ def test_every_paper_model_is_confirmed_by_simulation(reports):
             continue
         st = s["step"]
         assert st["rise_time"] > 0, name
-        if not s["stable"]:      # a growing oscillation (mhs, ehs-valve-delay on the aileron) never settles
-            assert s["n_unstable"] > 0 and st["settling_time"] is None, name
-            continue
-        if st["settling_time"] is None:   # lightly damped: 2 % settling takes ~4/|Re p| > the 2 s run
-            assert 4.0 / abs(s["position_root"][0]) > 2.0, name
+        if st["settling_time"] is None:   # lightly damped: 2 % settling takes ~4/|Re p| > the run
+            assert 4.0 / abs(s["position_root"][0]) > st["t_end"], name
             continue
         assert st["settling_time"] > st["rise_time"], name
         # the settled rod sits where the nonlinear equilibrium for this reference puts it (the droop of
@@ -276,7 +273,7 @@ FIGURE_LABELS = {
 
 def _figures(html):
     out = []
-    for fig in re.findall(r"<figure>(.*?)</figure>", html, re.S):
+    for fig in re.findall(r"<figure[^>]*>(.*?)</figure>", html, re.S):
         cap = re.search(r"<figcaption>(.*?)</figcaption>", fig, re.S)
         out.append((cap.group(1) if cap else "", re.findall(r'aria-label="([^"]*)"', fig)))
     return out

@@ -9,6 +9,7 @@ from markupsafe import Markup
 from .content import STATUS_LABELS, Report
 
 _TEMPLATES = Path(__file__).with_name("templates")
+WIDE_FIGURE_PX = 760  # intrinsic width above which a figure scrolls on a phone instead of shrinking
 
 
 def inline_svg(svg: str) -> Markup:
@@ -21,9 +22,11 @@ def inline_svg(svg: str) -> Markup:
         attrs = m.group(1)
         w = re.search(r'\bwidth="([\d.]+)pt"', attrs)
         new = re.sub(r'\s(width|height)="[^"]*"', "", attrs)
-        style = (f' style="--w:{float(w.group(1)) * 4 / 3:.1f}px;max-width:var(--w);width:100%;height:auto"'
-                 if w else "")
-        s = f"<svg{new}{style} role=\"img\">" + s[m.end():]
+        px = float(w.group(1)) * 4 / 3 if w else 0.0
+        style = f' style="--w:{px:.1f}px;max-width:var(--w);width:100%;height:auto"' if w else ""
+        # a multi-panel figure keeps a legible size on a phone and scrolls (see the CSS)
+        wide = ' class="wide"' if px > WIDE_FIGURE_PX else ""
+        s = f"<svg{new}{style}{wide} role=\"img\">" + s[m.end():]
     return Markup(s)
 
 
