@@ -1,23 +1,32 @@
 r"""f(s) = det Delta(s) evaluated from the matrices: cost O(n^3) per point, never 2^n.
 
-*Floating pass* (``float_check``, batched over segments).  At a segment midpoint m, with Delta_hat
-and Delta'_hat the float characteristic matrix and its derivative (entrywise error bounds from the
-exponentials and the rounding of their assembly), an LU factorisation P Delta_hat = L U gives two
-triangular float matrices X ~ U^{-1} (upper triangular by construction) and Y ~ L^{-1} (unit lower
-triangular by construction), and R = X Y P^T.  R is an exact matrix whose determinant is known
-exactly, det R = sign(P) prod X_ii; no error analysis of the LU itself is needed.  With
-F(s) = R Delta(s) - I:
+*Floating pass* (``float_check``, batched over segments).  At a segment midpoint m (float m_hat,
+|m - m_hat| <= dm; exponentials z_j = e^{-tau_j m} as floats Z_j with relative error eps_j, or
+only |z_j| <= Zub_j where they underflow) the float matrix Delta_hat(m) is factorised by LAPACK,
+P Delta_hat = L U, and two triangular float matrices X ~ U^{-1} (upper triangular by
+construction) and Y ~ L^{-1} (unit lower triangular by construction) are formed.  The exact
+product X Y has the exactly known determinant prod X_ii; no error analysis of the LU (nor of
+Delta_hat, which only feeds the factorisation) is needed.  With the exact matrices
 
-    f(s) = det(R)^{-1} det(I + F(s)),   F(s) = F(m) + (s - m) R Delta'(m) + R Q(s),
-    |arg det(I + F(s))| <= |tr F(s)| + ||F(s)||_F^2 / (2 (1 - ||F(s)||_2))     (||F||_2 < 1),
+    F(s) = P Delta(s) X Y - I,    det(I + F(s)) = sign(P) prod X_ii f(s),
+    F(s) = F(m) + t P Delta'(m) X Y - sum_j z_j c_j(t) P Aj X Y,   t = s - m, |t| <= r,
 
-from log det(I + F) = tr log(I + F) = tr F - sum_{k>=2} (-F)^k/k tr and |tr F^k| <= ||F||_F^2
-||F||^{k-2}.  Q(s) = -sum_j Aj z_j(m) (e^{-tau_j (s-m)} - 1 + tau_j (s - m)) has
-||R Q|| <= ||R||_F sum_j ||Aj||_F |z_j| 1.36 (tau_j r)^2 for tau_j r <= 1.  The matrix products are
-computed in floating point with the bound |fl(AB) - AB| <= gamma |A| |B| (any summation order),
-taken in Frobenius norms.  A segment is accepted when ||F||_F < 1 on it and the angular half-width
-beta (the bound above plus the rounding of sum arg X_ii) is below 1.32 rad (75.6 deg); its cone is
-centred at -arg det R.
+c_j(t) = e^{-tau_j t} - 1 + tau_j t, |c_j| <= (e - 2) (tau_j r)^2 for tau_j r <= 1 (the series
+sum_{k>=2} x^k / k! / x^2 grows with x), and from log det(I + F) = tr F - sum_{k>=2} tr(-F)^k / k,
+|tr F^k| <= ||F||_F^2 ||F||_2^{k-2}:
+
+    |arg det(I + F(s))| <= |tr F(s)| + ||F(s)||_F^2 / (2 (1 - ||F(s)||_F))     (||F||_F < 1).
+
+Everything is assembled from the float products M = fl(X Y) and W_j = fl(Aj M) (real matrix times
+complex: one real product on the (n, 2n) view of M): P Delta(m) X Y = m X Y - sum_j z_j Aj X Y
+with z_0 = 1, P Delta'(m) X Y = X Y + sum_j tau_j z_j Aj X Y, row-permuted by P (norms and
+tr(P A) = sum_i A[q_i, i] read off without moving data).  The remainder enters through
+||Aj X Y||_F and |tr(P Aj X Y)| (a scalar times Aj X Y), not through ||X Y|| ||Aj||.  Products of
+floats obey |fl(AB) - AB| <= gamma |A| |B| (any summation order, plus an underflow term), taken
+in Frobenius norms; every bound is summed from non-negative terms and inflated by (1 + c u).  A
+segment is accepted when ||F||_F < 1 on it and the angular half-width beta (the bound above plus
+the rounding of sum arg X_ii) is below 1.32 rad (75.6 deg); its cone is centred at
+-arg(sign(P) prod X_ii).
 
 *Ball pass* (``ball_check``): the same preconditioning in python-flint, det(R)^{-1} det(R Delta(B))
 with Delta(B) the ball matrix over the segment box, at any precision (the data are exact binary
@@ -30,20 +39,23 @@ import math
 import numpy as np
 from scipy.linalg import lapack
 
-from .._linalg import UNIT_ROUNDOFF as _U, gamma
+from .._linalg import _ETA, UNIT_ROUNDOFF as _U, gamma
 from ._flint import abs_lb, abs_ub, acb, acb_mat, flint
 
 BETA = 1.32              # accepted angular half-width of a segment's cone (rad)
 _getrf, _trtri = lapack.zgetrf, lapack.ztrtri
-_CHUNK_BYTES = 1 << 26   # batch size of the LU pass (memory bound)
+_CHUNK_BYTES = 1 << 24   # batch size of the LU pass (memory and cache bound)
+_E2 = 0.7183             # >= e - 2 >= (e^x - 1 - x) / x^2 for 0 <= x <= 1
+_TARGET = 0.8            # pieces of a failed segment are cut to reach this fraction of BETA
 
 
-def _fro(A):
-    """Upper bound of the Frobenius norms of a stack of matrices (last two axes)."""
-    n2 = A.shape[-1] * A.shape[-2]
-    V = np.ascontiguousarray(A).view(np.float64) if np.iscomplexobj(A) else A
-    V = V.reshape(V.shape[0], -1)
-    return np.sqrt(np.einsum("ki,ki->k", V, V)) * (1.0 + (2 * n2 + 4) * _U)
+def _fro(A, axes: int = 2):
+    """Upper bounds of the Frobenius norms over the last ``axes`` axes of a stack of matrices
+    (a C-contiguous array)."""
+    V = A.view(np.float64) if np.iscomplexobj(A) else A
+    V = V.reshape(V.shape[:V.ndim - axes] + (-1,))
+    N = V.shape[-1]
+    return np.sqrt(np.einsum("...i,...i->...", V, V)) * (1.0 + (2 * N + 4) * _U)
 
 
 class MatrixEvaluator:
@@ -64,8 +76,9 @@ class MatrixEvaluator:
         self.base_arb = list(base_arb)
         self.taus = np.array([float(b.mid()) for b in self.base_arb])
         self.taus_ub = np.array([math.nextafter(float(b.upper()), math.inf) for b in self.base_arb])
-        self.F = np.array([float(_fro(A[None])[0]) for A in self.mats])    # ||Aj||_F bounds
-        self.Aabs = [np.abs(A) for A in self.mats]
+        self.F = np.array([float(_fro(A, 2)) for A in self.mats])    # ||Aj||_F bounds
+        self._AT = np.array([A.T.ravel() for A in self.mats[1:]]).reshape(self.m, self.n * self.n)
+        self._Aall = np.array(self.mats)
         self._acb_cache: dict = {}
         self.exact = True
 
@@ -76,7 +89,7 @@ class MatrixEvaluator:
         ``need`` estimates into how many pieces a failed segment should be cut."""
         K = mh.shape[0]
         n = self.n
-        per = max(1, _CHUNK_BYTES // (16 * 8 * n * n))
+        per = max(1, _CHUNK_BYTES // (16 * (10 + self.m) * n * n))
         ok = np.zeros(K, dtype=bool)
         phase = np.zeros(K)
         hopeless = np.ones(K, dtype=bool)
@@ -90,81 +103,98 @@ class MatrixEvaluator:
 
     def _float_chunk(self, mh, dm, r, Z, eps, Zub, unsafe):
         n, m, K = self.n, self.m, mh.shape[0]
-        I = np.eye(n)
         sq = math.sqrt(n) * (1.0 + 2 * _U)
-        gm = 2.0 * gamma(2 * n + 4)                 # complex dot products of length n
-        ga = gamma(2 * m + 6)                       # assembly of Delta, Delta'
+        gm = 2.0 * gamma(2 * n + 4)           # complex dot products of length n
+        gr = 1.5 * gamma(n + 2)               # real times complex matrix (real, imaginary apart)
+        ga = 2.0 * gamma(2 * m + 16)          # Phi, G from the products (dots of length m + 2)
+        gn = gamma(2 * n + 2)                 # the traces' sums
+        tiny = 4.0 * n * n * _ETA             # underflow in a matrix product (Frobenius)
+        up = 1.0 + 128 * _U                   # rounding of a bound expression (depth < 128)
+        diag = np.arange(n)
         with np.errstate(all="ignore"):
-            D = mh[:, None, None] * I - self.mats[0]
-            Dp = np.broadcast_to(I.astype(complex), (K, n, n)).copy()
-            b0 = dm * sq + ga * (abs_ub(mh) * sq + self.F[0])
-            b1 = ga * sq
-            for j in range(m):
-                A = self.mats[1 + j]
-                zj = Z[:, j]
-                az = abs_ub(zj)
-                D = D - zj[:, None, None] * A
-                Dp = Dp + (self.taus[j] * zj)[:, None, None] * A
-                # exponential error, delay rounding (tau as float vs exact) and assembly rounding
-                dt = self.taus_ub[j] - self.taus[j] + _U * self.taus[j]
-                b0 = b0 + (eps[:, j] * az * self.F[1 + j]) * (1 + 4 * _U) \
-                    + ga * az * self.F[1 + j]
-                b1 = b1 + ((eps[:, j] * self.taus[j] + dt) * az * self.F[1 + j] * 1.01
-                           + ga * self.taus[j] * az * self.F[1 + j])
-                # an underflowed exponential (Z = 0) leaves out a term of size <= Zub ||Aj||
-                zero = zj == 0
-                b0 = b0 + np.where(zero, Zub[:, j] * self.F[1 + j], 0.0)
-                b1 = b1 + np.where(zero, self.taus_ub[j] * Zub[:, j] * self.F[1 + j], 0.0)
-            b0 = b0 * (1.0 + 8 * _U)
-            b1 = b1 * (1.0 + 8 * _U)
-            finite = np.all(np.isfinite(D), axis=(1, 2)) & np.all(np.isfinite(Dp), axis=(1, 2))
-            D = np.where(finite[:, None, None], D, I)
-            Dp = np.where(finite[:, None, None], Dp, I)
-            X, Y, perm, parity, sing = _triangular_inverses(D)
-            dX = np.diagonal(X, axis1=1, axis2=2)
-            # det R = sign(perm) prod X_ii; the cone is centred at -arg det R
+            # Delta_hat(m)^T = m_hat I - A0^T - sum Z_j Aj^T, only to be factorised (its
+            # rounding does not enter the bounds)
+            Dt = (Z @ self._AT).reshape(K, n, n)
+            np.negative(Dt, out=Dt)
+            Dt -= self.mats[0].T
+            Dt[:, diag, diag] += mh[:, None]
+            finite = np.isfinite(Dt.sum(axis=(1, 2))) & np.isfinite(mh)
+            XT, YT, q, parity, sing = _triangular_inverses(Dt, finite)
+            dX = np.diagonal(XT, axis1=1, axis2=2)
+            # det(X Y) = prod X_ii: the cone is centred at -arg(sign(P) prod X_ii)
             phase = -np.sum(np.angle(dX), axis=1) + np.pi * parity
             phase = (phase + np.pi) % (2 * np.pi) - np.pi
-            XY = X @ Y
-            Rh = np.take_along_axis(XY, perm[:, None, :], axis=2)     # R = (X Y)[:, p]
-            nX, nY = _fro(X), _fro(Y)
-            eR = gm * nX * nY * (1.0 + 4 * _U)                        # ||R - Rh||_F
-            nRh = _fro(Rh)
-            nR = nRh + eR
-            G0 = Rh @ D
-            G1 = Rh @ Dp
-            G0[:, np.arange(n), np.arange(n)] -= 1.0
-            nD, nDp = _fro(D), _fro(Dp)
-            err0 = (gm * nRh * nD + eR * nD + nR * b0) * (1.0 + 8 * _U)
-            err1 = (gm * nRh * nDp + eR * nDp + nR * b1) * (1.0 + 8 * _U)
-            gn = gamma(2 * n + 2)                                     # the traces' sums
-            f0 = (_fro(G0) + err0) * (1.0 + 4 * _U)
-            t0 = (abs_ub(np.trace(G0, axis1=1, axis2=2)) + gn * sq * _fro(G0) + sq * err0) \
-                * (1.0 + 4 * _U)
-            gF = (_fro(G1) + err1) * (1.0 + 4 * _U)
-            tG = (abs_ub(np.trace(G1, axis1=1, axis2=2)) + gn * sq * _fro(G1) + sq * err1) \
-                * (1.0 + 4 * _U)
-            # remainder of the first-order expansion of the exponentials over the segment
-            omega = np.zeros(K)
-            too_long = np.zeros(K, dtype=bool)
-            for j in range(m):
-                x = r * self.taus_ub[j] * (1.0 + 2 * _U)
-                too_long |= x > 1.0
-                omega = omega + self.F[1 + j] * Zub[:, j] * 1.36 * x * x
-            omega = omega * nR * (1.0 + 8 * _U)
-            phiF = (f0 + r * gF + omega) * (1.0 + 4 * _U)
-            T1 = (t0 + r * tG + sq * omega) * (1.0 + 4 * _U)
-            beta = (T1 + phiF * phiF / (2.0 * (1.0 - phiF))) * (1.0 + 4 * _U) \
-                + n * 16 * _U + 1e-12
-            bad = unsafe | ~finite | sing | ~np.all(np.isfinite(dX), axis=1) | ~np.isfinite(f0)
+            # B = [M, A0 M, .., Am M] with M = fl(X Y); Aj M as one real product on the
+            # (n, 2n) real view of M
+            B = np.empty((K, m + 2, n, n), dtype=complex)
+            np.matmul(XT.transpose(0, 2, 1), YT.transpose(0, 2, 1), out=B[:, 0])
+            Bv = B.view(np.float64)
+            np.matmul(self._Aall[None], Bv[:, :1], out=Bv[:, 1:])
+            flat = B.reshape(K, m + 2, n * n)
+            idx = q * n + diag                                      # entries (q_i, i)
+            nX, nY = _fro(XT), _fro(YT)
+            nB = _fro(flat, 1)                                       # (K, m + 2)
+            tB = np.take_along_axis(flat, idx[:, None, :], axis=2).sum(axis=2)   # tr(P B_a)
+            nM, nW = nB[:, 0], nB[:, 1:]
+            eM = (gm * nX * nY + tiny) * up                         # ||X Y - M_hat||_F
+            eW = (self.F[None, :] * (eM + gr * nM)[:, None] + tiny) * up   # ||Aj M - W_hat||
+            nWe = (nW + eW) * up                                    # ||Aj X Y||_F
+            tW = (abs_ub(tB[:, 1:]) + gn * sq * nW + sq * eW) * up  # |tr(P Aj X Y)|
+            # Phi(m) = Delta(m) X Y - P^T and G = Delta'(m) X Y as combinations of B
+            C = np.empty((K, 2, m + 2), dtype=complex)
+            C[:, 0, 0], C[:, 0, 1], C[:, 0, 2:] = mh, -1.0, -Z
+            C[:, 1, 0], C[:, 1, 1], C[:, 1, 2:] = 1.0, 0.0, self.taus * Z
+            SG = C @ flat
+            S = SG[:, 0]
+            S[np.arange(K)[:, None], idx] -= 1.0
+            nSG = _fro(SG, 1)
+            aZ, aM = abs_ub(Z), abs_ub(mh)
+            under = Z == 0                 # an underflowed exponential: |z_j| <= Zub only
+            Wz = nWe[:, 1:]
+            e0 = dm * (nM + eM) + aM * eM + eW[:, 0] \
+                + np.sum(aZ * eW[:, 1:] + eps * aZ * Wz + np.where(under, Zub * Wz, 0.0), axis=1) \
+                + ga * (aM * nM + nW[:, 0] + np.sum(aZ * nW[:, 1:], axis=1) + sq) \
+                + (m + 2) * n * 4 * _ETA
+            dt = self.taus_ub - self.taus + _U * self.taus
+            e1 = eM + np.sum(self.taus * aZ * (eW[:, 1:] + eps * Wz) + dt * Zub * Wz
+                             + np.where(under, self.taus_ub * Zub * Wz, 0.0), axis=1) \
+                + ga * (nM + np.sum(self.taus * aZ * nW[:, 1:], axis=1)) + (m + 2) * n * 4 * _ETA
+            e0, e1 = e0 * up, e1 * up
+            tSG = abs_ub(np.take_along_axis(SG, idx[:, None, :], axis=2).sum(axis=2))
+            f0 = (nSG[:, 0] + e0) * up                              # ||F(m)||_F
+            t0 = (tSG[:, 0] + gn * sq * nSG[:, 0] + sq * e0) * up   # |tr F(m)|
+            gF = (nSG[:, 1] + e1) * up                              # ||P Delta'(m) X Y||_F
+            tG = (tSG[:, 1] + gn * sq * nSG[:, 1] + sq * e1) * up   # |tr(P Delta'(m) X Y)|
+            # remainder of the first-order expansion: -sum_j z_j c_j(t) P Aj X Y with
+            # |c_j| = |e^{-tau_j t} - 1 + tau_j t| <= (e - 2) (tau_j r)^2 for tau_j r <= 1
+            x = r[:, None] * self.taus_ub * (1.0 + 2 * _U)
+            too_long = np.any(x > 1.0, axis=1)
+            c = Zub * (_E2 * x * x)
+            omF = np.sum(c * Wz, axis=1) * up
+            omT = np.sum(c * tW[:, 1:], axis=1) * up
+            phiF = (f0 + r * gF + omF) * up
+            T1 = (t0 + r * tG + omT) * up
+            beta = (T1 + phiF * phiF / (2.0 * (1.0 - phiF))) * up + n * 16 * _U + 1e-12
+            bad = unsafe | sing | ~np.all(np.isfinite(dX), axis=1) | ~np.isfinite(f0)
             ok = (phiF < 1.0) & (beta < BETA) & ~bad & ~too_long
-            # hopeless: even a segment shrunk to its midpoint would fail (the rounding of R Delta
-            # alone, through the norm or the trace, is too large): ball arithmetic must decide
-            with np.errstate(all="ignore"):
-                beta0 = t0 + f0 * f0 / (2.0 * (1.0 - f0))
+            # hopeless: even a segment shrunk to its midpoint would fail (the rounding of
+            # Delta X Y alone, through the norm or the trace, is too large): balls must decide
+            beta0 = t0 + f0 * f0 / (2.0 * (1.0 - f0))
             hopeless = ~((f0 < 0.5) & (beta0 < 0.75 * BETA)) | bad
-            need = np.maximum(r * np.maximum(tG, gF) / 0.6, r * self.taus_ub.max(initial=0.0))
+            need = self._need(r, f0, t0, gF, tG, omF, omT)
         return ok, phase, hopeless, need
+
+    def _need(self, r, f0, t0, gF, tG, omF, omT):
+        """Into how many pieces (1, 2, 4, .., 64) a segment should be cut for its pieces to pass,
+        predicted from the midpoint's values (the norms scale with r, the remainders with r^2)."""
+        need = np.full(r.shape, 64.0)
+        tmax = self.taus_ub.max(initial=0.0)
+        for k in (32.0, 16.0, 8.0, 4.0, 2.0, 1.0):
+            phi = f0 + r * gF / k + omF / (k * k)
+            b = t0 + r * tG / k + omT / (k * k) + phi * phi / (2.0 * (1.0 - phi))
+            fits = (phi < 0.9) & (b < _TARGET * BETA) & (r * tmax <= k)
+            need = np.where(fits, k, need)
+        return need
 
     # -- ball pass ---------------------------------------------------------------------------
     def _acb_data(self, prec):
@@ -229,39 +259,41 @@ class MatrixEvaluator:
             return self.delta_ball(s, prec).det()
 
 
-def _triangular_inverses(D):
-    """For each matrix of the stack: LAPACK getrf P D = L U, then X = triu(U^{-1}) and
-    Y = unit lower triangular L^{-1} (trtri), the permutation p (R = (X Y)[:, p]) and its parity.
-    Any float X, Y of these shapes are fine: det(X Y P^T) = sign prod X_ii exactly."""
-    K, n, _ = D.shape
-    X = np.empty_like(D)
-    Y = np.empty_like(D)
-    perm = np.empty((K, n), dtype=np.int64)
-    parity = np.zeros(K, dtype=np.int64)
-    sing = np.zeros(K, dtype=bool)
-    eye = np.eye(n, dtype=D.dtype)
+def _triangular_inverses(Dt, finite):
+    """For each matrix D of the stack (given as the C-ordered transposes Dt, overwritten):
+    LAPACK getrf P D = L U in place, then U^{-1} and L^{-1} in place (trtri), and
+    the transposes XT, YT of X = triu(U^{-1}) and Y = unit lower triangular L^{-1}, the row order q ((P D)[i] = D[q[i]])
+    and the parity of P.  Any float X, Y of these shapes are fine: det(P D X Y) = sign(P) det D
+    prod X_ii exactly.  Matrices that are not ``finite`` or singular get X = Y = I (flagged)."""
+    K, n, _ = Dt.shape
+    piv = np.empty((K, n), dtype=np.int64)
+    sing = ~finite
     base = np.arange(n)
     for k in range(K):
-        lu, piv, info = _getrf(D[k])
-        if info != 0:
-            sing[k] = True
-            X[k], Y[k], perm[k] = eye, eye, base
+        if sing[k]:
             continue
-        u, info_u = _trtri(lu, lower=0)
-        lo, info_l = _trtri(lu, lower=1, unitdiag=1)
-        if info_u != 0 or info_l != 0:
-            sing[k] = True
-            X[k], Y[k], perm[k] = eye, eye, base
+        a = Dt[k].T                                 # D itself, Fortran ordered: no copy
+        lu, p, info = _getrf(a, overwrite_a=1)
+        u, info_u = _trtri(lu, lower=0, overwrite_c=1)
+        lo, info_l = _trtri(u, lower=1, unitdiag=1, overwrite_c=1)
+        if info or info_u or info_l or not np.may_share_memory(lo, a):
+            sing[k] = True        # (or the wrappers copied: then nothing was inverted in place)
             continue
-        X[k] = np.triu(u)
-        Y[k] = np.tril(lo, -1) + eye
-        # row interchanges -> the permutation q with (P D)[i] = D[q[i]]; R = (X Y)[:, q^-1]
-        q = base.copy()
-        for i, j in enumerate(piv):
-            if j != i:
-                q[i], q[j] = q[j], q[i]
-                parity[k] ^= 1
-        inv = np.empty(n, dtype=np.int64)
-        inv[q] = base
-        perm[k] = inv
-    return X, Y, perm, parity, sing
+        piv[k] = p
+    Dt[sing] = np.eye(n)
+    piv[sing] = base
+    # Dt[k] holds (U^{-1} upper + L^{-1} strictly lower)^T
+    XT = np.tril(Dt)
+    YT = np.triu(Dt, 1)
+    YT[:, base, base] = 1.0
+    # row interchanges -> the row order q with (P D)[i] = D[q[i]], vectorised over the stack
+    q = np.broadcast_to(base, (K, n)).copy()
+    at = np.arange(K)
+    parity = np.zeros(K, dtype=np.int64)
+    for i in range(n):
+        j = piv[:, i]
+        qi = q[:, i].copy()
+        q[:, i] = q[at, j]
+        q[at, j] = qi
+        parity ^= (j != i)
+    return XT, YT, q, parity, sing
