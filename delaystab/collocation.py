@@ -7,6 +7,17 @@ interpolant, (2/tau_max) D_N (x) I; block row 0 imposes the boundary condition
 x'(0) = A0 x(0) + sum_j Aj x(-tau_j), with x(-tau_j) read off the interpolant by barycentric
 Lagrange weights.  The eigenvalues of the (n (N+1))-square matrix converge spectrally to the
 rightmost characteristic roots.
+
+*Low-rank delays.*  When the delayed terms act through r < n directions (the row space of
+[A1; ..; Am] has dimension r: a control, measurement or valve delay in the servo models, r = 1 or
+2; a scalar quasi-polynomial's companion form), only y = C x (C: r x n, orthonormal rows spanning
+that row space, so Aj = (Aj C^T) C) needs a history.  Block rows 1..N then act on the y_k = C x_k
+alone, giving an (n + r N)-square matrix (:func:`reduced_generator_matrix`) whose eigenvalues are
+those of the full matrix except the eigenvalues of (2/tau_max) D_N[1:, 1:] (the differentiation of
+the directions that no delay reads, spurious in both): an eigenvector (x_k) of the full matrix gives
+(x_0, C x_1, .., C x_N) of the reduced one, and conversely x_1..x_N follow from the rows 1..N
+whenever lambda is not an eigenvalue of (2/tau_max) D_N[1:, 1:].  For the 5-state servo models
+with one delay the matrix shrinks from 5 (N+1) to N + 5.
 """
 from __future__ import annotations
 
@@ -17,7 +28,7 @@ from . import _checks
 from .systems import LinearDDE
 
 __all__ = ["chebyshev_nodes", "differentiation_matrix", "lagrange_row", "generator_matrix",
-           "eigenvalues", "max_degree", "check_size", "N_MIN", "N_MAX"]
+           "reduced_generator_matrix", "delay_row_space", "eigenvalues", "max_degree", "check_size", "N_MIN", "N_MAX"]
 
 N_MIN = 2
 N_MAX = 600
@@ -179,12 +190,48 @@ def generator_matrix(dde: LinearDDE, N: int) -> np.ndarray:
     D = differentiation_matrix(N)
     with np.errstate(over="ignore", invalid="ignore"):
         M = np.kron((2.0 / tau) * D, np.eye(n))
-        top = np.zeros((n, n * (N + 1)))
-        top[:, :n] += dde.A0
-        for tj, A in dde.delays:
-            row = lagrange_row(N, 1.0 - 2.0 * tj / tau)
-            top += np.kron(row[None, :], A)
-    M[:n, :] = top
+        M[:n, :] = _top_row(dde, N, tau)
+    return _check_finite(M, N, tau)
+
+
+def delay_row_space(dde: LinearDDE):
+    """Orthonormal rows C spanning the row space of [A1; ..; Am] (the directions delays read).
+
+    Parameters
+    ----------
+    dde : LinearDDE
+
+    Returns
+    -------
+    ndarray, shape (r, n)
+        r = numerical rank (singular values above n m eps sigma_max); r = n (C = I) when the
+        delays read every direction, r = 0 for a system without delays.
+    """
+    n = dde.n
+    if not dde.delays:
+        return np.zeros((0, n))
+    S = np.vstack([A for _, A in dde.delays])
+    if not np.all(np.isfinite(S)):
+        return np.eye(n)
+    _, sv, Vh = np.linalg.svd(S, full_matrices=False)
+    if sv.size == 0 or sv[0] == 0:
+        return np.zeros((0, n))
+    r = int(np.count_nonzero(sv > n * len(dde.delays) * np.finfo(float).eps * sv[0]))
+    return np.eye(n) if r >= n else Vh[:r]
+
+
+def _top_row(dde, N, tau):
+    """Block row 0: x'(0) = A0 x(0) + sum_j Aj x(-tau_j) on the interpolant (n x n (N + 1))."""
+    n = dde.n
+    top = np.zeros((n, n * (N + 1)))
+    top[:, :n] += dde.A0
+    for tj, A in dde.delays:
+        row = lagrange_row(N, 1.0 - 2.0 * tj / tau)
+        top += np.kron(row[None, :], A)
+    return top
+
+
+def _check_finite(M, N, tau):
     if not np.all(np.isfinite(M)):
         raise ValueError(f"the collocation matrix of degree N = {N} overflows: the delays "
                          f"(tau_max = {tau:g}) are too small against the degree (2 N^2 / tau_max "
@@ -192,7 +239,60 @@ def generator_matrix(dde: LinearDDE, N: int) -> np.ndarray:
     return M
 
 
-def eigenvalues(dde: LinearDDE, N: int) -> np.ndarray:
+def reduced_generator_matrix(dde: LinearDDE, N: int, C=None) -> np.ndarray:
+    """The (n + r N)-square collocation matrix on the delayed directions y = C x only.
+
+    Same eigenvalues as :func:`generator_matrix` except those of (2/tau_max) D_N[1:, 1:] (see
+    the module notes); the unknowns are x(0) and y(theta_1) .. y(theta_N).
+
+    Parameters
+    ----------
+    dde : LinearDDE
+    N : int
+        Collocation degree (as :func:`generator_matrix`).
+    C : ndarray (r, n), optional
+        Orthonormal rows containing the row space of every Aj (default
+        :func:`delay_row_space`).
+
+    Returns
+    -------
+    ndarray
+
+    Raises
+    ------
+    ValueError
+        As :func:`generator_matrix`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from delaystab import LinearDDE
+    >>> from delaystab.collocation import reduced_generator_matrix
+    >>> A1 = np.outer([0.0, 1.0], [-1.0, -0.5])                 # a rank-one feedback delay
+    >>> reduced_generator_matrix(LinearDDE([[0, 1], [-4, -1.0]], [(0.2, A1)]), 10).shape
+    (12, 12)
+    """
+    N = _check_N(N)
+    n = dde.n
+    if not dde.delays:
+        return dde.A0.copy()
+    check_size(n, N)
+    C = delay_row_space(dde) if C is None else np.asarray(C, dtype=float)
+    r = C.shape[0]
+    tau = dde.tau_max
+    D = differentiation_matrix(N)
+    with np.errstate(over="ignore", invalid="ignore"):
+        top = _top_row(dde, N, tau)
+        M = np.zeros((n + r * N, n + r * N))
+        M[:n, :n] = top[:, :n]
+        # Aj x_k = (Aj C^T) y_k for k >= 1: the delayed reads of the history columns
+        M[:n, n:] = (top[:, n:].reshape(n, N, n) @ C.T).reshape(n, N * r)
+        M[n:, :n] = np.kron((2.0 / tau) * D[1:, :1], C)
+        M[n:, n:] = np.kron((2.0 / tau) * D[1:, 1:], np.eye(r))
+    return _check_finite(M, N, tau)
+
+
+def eigenvalues(dde: LinearDDE, N: int, *, reduced: bool = False) -> np.ndarray:
     """Eigenvalues of the collocation matrix (unpolished approximations of the roots).
 
     Parameters
@@ -200,10 +300,14 @@ def eigenvalues(dde: LinearDDE, N: int) -> np.ndarray:
     dde : LinearDDE
     N : int
         Collocation degree (see :func:`generator_matrix`).
+    reduced : bool
+        Use :func:`reduced_generator_matrix` when the delays read r < n directions (the same
+        approximations of the roots at a fraction of the cost; the spurious eigenvalues of the
+        unread directions are left out).
 
     Returns
     -------
-    complex ndarray, shape (n (N + 1),)
+    complex ndarray, shape (n (N + 1),) or (n + r N,) when reduced
         In LAPACK's order; only the rightmost part converges to characteristic roots (spectral
         accuracy for |lambda| tau_max well below N).
 
@@ -223,5 +327,10 @@ def eigenvalues(dde: LinearDDE, N: int) -> np.ndarray:
     >>> bool(abs(z.real + 0.3181) < 1e-4 and abs(abs(z.imag) - 1.3372) < 1e-4)
     True
     """
-    M = generator_matrix(dde, N)
+    if reduced and dde.delays:
+        C = delay_row_space(dde)
+        M = reduced_generator_matrix(dde, N, C) if C.shape[0] < dde.n else \
+            generator_matrix(dde, N)
+    else:
+        M = generator_matrix(dde, N)
     return sla.eigvals(M, overwrite_a=True, check_finite=False)

@@ -32,6 +32,7 @@ __all__ = ["spectrum", "Spectrum", "polish", "rightmost", "stable", "balance"]
 
 _EPS = np.finfo(float).eps
 _MAX_ROOTS = 100_000      # n_roots beyond this cannot be resolved by any allowed collocation
+_MAX_SKIPS = 2            # collocation degrees skipped (not certified) while the listing is short
 
 
 @dataclass
@@ -304,10 +305,26 @@ def _initial_N(dde: LinearDDE, K: int) -> int:
 
     Chebyshev interpolation of e^{lambda theta} on [-tau_max, 0] needs N a little above
     |lambda| tau_max / 2, and the K rightmost delay branches are spaced ~2 pi / tau_max apart; the
-    stiff ODE-like modes come from seeds (eig A0), so they need not raise N.  The certified count
-    raises N when this guess misses a root.
+    stiff ODE-like modes come from seeds (eig A0), so they need not raise N.  A guess too small
+    for one chain (a scalar equation: K roots up to |Im lambda| ~ pi (K + 2) / tau_max, resolved
+    up to |lambda| tau_max ~ 1.75 N) shows as a short listing and the next degree is tried before
+    any proof; the certified count raises N when a guess misses a root.
     """
     return int(min(max(6 + 1.2 * K, 10), 60))
+
+
+def _short(lam, n_roots) -> bool:
+    """True when the approximations cannot place gamma: no root is known beyond the K-th (the
+    collocation has not resolved enough of the spectrum; certifying would count far to the left
+    of the last approximation and report roots missing)."""
+    w = np.where(lam.imag != 0, 2, 1)
+    K = n_roots if n_roots is not None else max(6, int(np.sum(w[lam.real > -1e-9])))
+    return _weight_of(lam) <= K
+
+
+def _weight_of(lam) -> int:
+    """Roots that approximations in the closed upper half-plane stand for (conjugates too)."""
+    return int(np.sum(np.where(lam.imag != 0, 2, 1)))
 
 
 def _degree_sequence(N0: int, max_N: int):
@@ -381,9 +398,10 @@ def _approximations(dde, ev, N, n_roots, re_min, seeds):
     lam = np.where(lam.imag < 0, lam.conj(), lam)
     lam = np.where(np.abs(lam.imag) <= 8 * _EPS * np.abs(lam), lam.real + 0j, lam)
     res = _residuals(dde, lam)
-    # converged limits, and starts that stalled close to a root (Newton is slow near a multiple
-    # root or a cluster): the proven boxes decide what those hold
-    keep = (conv & (res <= 1e-10)) | ((res <= 1e-6) & (steps <= 1e-4 * (1 + np.abs(lam))))
+    # limits that are roots to rounding (backward error; in a cluster Newton may stop short of
+    # its tolerance there), and starts that stalled close to a root (Newton is slow near a
+    # multiple root or a cluster): the proven boxes decide what those hold
+    keep = (res <= 1e-10) | ((res <= 1e-6) & (steps <= 1e-4 * (1 + np.abs(lam))))
     lam, steps, conv = lam[keep], steps[keep], conv[keep]
     steps = np.where(conv, steps, np.maximum(steps, 1e-8 * (1 + np.abs(lam))))
     # coincident Newton limits are one approximation (the boxes count multiplicities)
@@ -679,11 +697,15 @@ def spectrum(system, n_roots=None, re_min=None, tol: float = 1e-12, N=None, *, c
             else:
                 Ns = _degree_sequence(_initial_N(dde, n_roots or 6), top)
             seeds = _ode_seeds(dde)
-        for Nk in Ns:
+        for k, Nk in enumerate(Ns):
             if Nk:
-                ev = collocation.eigenvalues(dde, Nk)
+                ev = collocation.eigenvalues(dde, Nk, reduced=True)
                 lam, steps, conv = _approximations(dde, ev[np.isfinite(ev)], Nk, n_roots, re_min,
                                                    seeds)
+                if re_min is None and k + 1 < len(Ns) and k < _MAX_SKIPS and _short(lam, n_roots):
+                    hist.append({"N": int(Nk), "found": _weight_of(lam), "certified": False,
+                                 "missing": 0, "skipped": "too few approximations to place gamma"})
+                    continue
             else:
                 lam, steps, conv = _approximations(dde, ev, 0, n_roots, re_min, None)
             if certify:

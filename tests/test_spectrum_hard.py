@@ -47,7 +47,9 @@ def test_near_double_roots_of_decoupled_loops(e):
     assert near.size == 2 and (near.real > 0).sum() == 1
     assert not any(abs(c.center - 1.5707963j) < 1e-3 for c in sp.clusters)
     # a pair further left may be reported as a cluster (closer than resolved): its disk holds
-    # both true roots
+    # both true roots (of any branch the listing reaches)
+    truth = [r for k in (k1, k2) for r in lambert_roots(0, -k, 1, range(-8, 8))]
+    assert min(float(r.real) for r in truth) < sp.gamma
     for c in sp.clusters:
         inside = [t for t in truth if abs(complex(t) - c.center) <= c.radius]
         assert len(inside) == c.count, (c, inside)
