@@ -33,6 +33,9 @@ __all__ = ["spectrum", "Spectrum", "polish", "rightmost", "stable", "balance"]
 _EPS = np.finfo(float).eps
 _MAX_ROOTS = 100_000      # n_roots beyond this cannot be resolved by any allowed collocation
 _MAX_SKIPS = 2            # collocation degrees skipped (not certified) while the listing is short
+# the collocation on the delayed directions only from 4 states (below, the full matrix is at most
+# 3 (N + 1) wide and cheap; the starts it gives in tight clusters were tested more)
+_REDUCED_MIN_STATES = 4
 
 
 @dataclass
@@ -398,10 +401,9 @@ def _approximations(dde, ev, N, n_roots, re_min, seeds):
     lam = np.where(lam.imag < 0, lam.conj(), lam)
     lam = np.where(np.abs(lam.imag) <= 8 * _EPS * np.abs(lam), lam.real + 0j, lam)
     res = _residuals(dde, lam)
-    # limits that are roots to rounding (backward error; in a cluster Newton may stop short of
-    # its tolerance there), and starts that stalled close to a root (Newton is slow near a
-    # multiple root or a cluster): the proven boxes decide what those hold
-    keep = (res <= 1e-10) | ((res <= 1e-6) & (steps <= 1e-4 * (1 + np.abs(lam))))
+    # converged limits, and starts that stalled close to a root (Newton is slow near a multiple
+    # root or a cluster): the proven boxes decide what those hold
+    keep = (conv & (res <= 1e-10)) | ((res <= 1e-6) & (steps <= 1e-4 * (1 + np.abs(lam))))
     lam, steps, conv = lam[keep], steps[keep], conv[keep]
     steps = np.where(conv, steps, np.maximum(steps, 1e-8 * (1 + np.abs(lam))))
     # coincident Newton limits are one approximation (the boxes count multiplicities)
@@ -699,7 +701,7 @@ def spectrum(system, n_roots=None, re_min=None, tol: float = 1e-12, N=None, *, c
             seeds = _ode_seeds(dde)
         for k, Nk in enumerate(Ns):
             if Nk:
-                ev = collocation.eigenvalues(dde, Nk, reduced=True)
+                ev = collocation.eigenvalues(dde, Nk, reduced=dde.n >= _REDUCED_MIN_STATES)
                 lam, steps, conv = _approximations(dde, ev[np.isfinite(ev)], Nk, n_roots, re_min,
                                                    seeds)
                 if re_min is None and k + 1 < len(Ns) and k < _MAX_SKIPS and _short(lam, n_roots):
