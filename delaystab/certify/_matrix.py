@@ -15,12 +15,17 @@ c_j(t) = e^{-tau_j t} - 1 + tau_j t, |c_j| <= (e - 2) (tau_j r)^2 for tau_j r <=
 sum_{k>=2} x^k / k! / x^2 grows with x), and from log det(I + F) = tr F - sum_{k>=2} tr(-F)^k / k,
 |tr F^k| <= ||F||_F^2 ||F||_2^{k-2}:
 
-    |arg det(I + F(s))| <= |tr F(s)| + ||F(s)||_F^2 / (2 (1 - ||F(s)||_F))     (||F||_F < 1).
+    |arg det(I + F(s))| <= |tr F(s)| + ||F(s)||_F^2 / (2 (1 - ||F(s)||_F))     (||F||_F < 1),
+                        <= |tr F(s)| + |tr F(s)^2| / 2 + ||F(s)||_F^3 / (3 (1 - ||F(s)||_F)),
+
+the second form with |tr F^2| <= r^2 |tr((P G)^2)| + (the terms with F(m) and the remainder, by
+|tr AB| <= ||A||_F ||B||_F), G = Delta'(m) X Y: |tr (P G)^2| is far below ||G||_F^2 where G is
+strongly non-normal (a contour between many roots), so such segments may be longer.
 
 Everything is assembled from the float products M = fl(X Y) and W_j = fl(Aj M) (real matrix times
-complex: one real product on the (n, 2n) view of M): P Delta(m) X Y = m X Y - sum_j z_j Aj X Y
-with z_0 = 1, P Delta'(m) X Y = X Y + sum_j tau_j z_j Aj X Y, row-permuted by P (norms and
-tr(P A) = sum_i A[q_i, i] read off without moving data).  The remainder enters through
+complex: one real product on the (n, 2n) view of M): Delta(m) X Y = m X Y - sum_j z_j Aj X Y
+with z_0 = 1 and Delta'(m) X Y = X Y + sum_j tau_j z_j Aj X Y, P applied by reading rows q_i
+(norms and tr(P A) = sum_i A[q_i, i] without moving data).  The remainder enters through
 ||Aj X Y||_F and |tr(P Aj X Y)| (a scalar times Aj X Y), not through ||X Y|| ||Aj||.  Products of
 floats obey |fl(AB) - AB| <= gamma |A| |B| (any summation order, plus an underflow term), taken
 in Frobenius norms; every bound is summed from non-negative terms and inflated by (1 + c u).  A
@@ -46,7 +51,7 @@ BETA = 1.32              # accepted angular half-width of a segment's cone (rad)
 _getrf, _trtri = lapack.zgetrf, lapack.ztrtri
 _CHUNK_BYTES = 1 << 24   # batch size of the LU pass (memory and cache bound)
 _E2 = 0.7183             # >= e - 2 >= (e^x - 1 - x) / x^2 for 0 <= x <= 1
-_TARGET = 0.8            # pieces of a failed segment are cut to reach this fraction of BETA
+_TARGET = 0.95           # pieces of a failed segment are cut to reach this fraction of BETA
 
 
 def _fro(A, axes: int = 2):
@@ -108,6 +113,7 @@ class MatrixEvaluator:
         gr = 1.5 * gamma(n + 2)               # real times complex matrix (real, imaginary apart)
         ga = 2.0 * gamma(2 * m + 16)          # Phi, G from the products (dots of length m + 2)
         gn = gamma(2 * n + 2)                 # the traces' sums
+        g2 = 2.0 * gamma(2 * n * n + 4)       # tr(A A) as a sum of n^2 complex products
         tiny = 4.0 * n * n * _ETA             # underflow in a matrix product (Frobenius)
         up = 1.0 + 128 * _U                   # rounding of a bound expression (depth < 128)
         diag = np.arange(n)
@@ -174,25 +180,31 @@ class MatrixEvaluator:
             omT = np.sum(c * tW[:, 1:], axis=1) * up
             phiF = (f0 + r * gF + omF) * up
             T1 = (t0 + r * tG + omT) * up
-            beta = (T1 + phiF * phiF / (2.0 * (1.0 - phiF))) * up + n * 16 * _U + 1e-12
+            # the second-order term from |tr((P G)^2)| (small for a non-normal G whose norm
+            # exceeds its trace), the k >= 3 tail by norms
+            Gq = SG[:, 1].reshape(K, n, n)[np.arange(K)[:, None], q]          # P G
+            tGG = (abs_ub(np.einsum("kij,kji->k", Gq, Gq)) + g2 * nSG[:, 1] * nSG[:, 1]
+                   + e1 * (2.0 * nSG[:, 1] + e1)) * up                 # |tr((P G_exact)^2)|
+            beta = (T1 + _tail(r, f0, gF, omF, tGG, phiF)) * up + n * 16 * _U + 1e-12
             bad = unsafe | sing | ~np.all(np.isfinite(dX), axis=1) | ~np.isfinite(f0)
             ok = (phiF < 1.0) & (beta < BETA) & ~bad & ~too_long
             # hopeless: even a segment shrunk to its midpoint would fail (the rounding of
             # Delta X Y alone, through the norm or the trace, is too large): balls must decide
             beta0 = t0 + f0 * f0 / (2.0 * (1.0 - f0))
             hopeless = ~((f0 < 0.5) & (beta0 < 0.75 * BETA)) | bad
-            need = self._need(r, f0, t0, gF, tG, omF, omT)
+            need = self._need(r, f0, t0, gF, tG, omF, omT, tGG)
         return ok, phase, hopeless, need
 
-    def _need(self, r, f0, t0, gF, tG, omF, omT):
+    def _need(self, r, f0, t0, gF, tG, omF, omT, tGG):
         """Into how many pieces (1, 2, 4, .., 64) a segment should be cut for its pieces to pass,
         predicted from the midpoint's values (the norms scale with r, the remainders with r^2)."""
         need = np.full(r.shape, 64.0)
         tmax = self.taus_ub.max(initial=0.0)
         for k in (32.0, 16.0, 8.0, 4.0, 2.0, 1.0):
-            phi = f0 + r * gF / k + omF / (k * k)
-            b = t0 + r * tG / k + omT / (k * k) + phi * phi / (2.0 * (1.0 - phi))
-            fits = (phi < 0.9) & (b < _TARGET * BETA) & (r * tmax <= k)
+            rk, ok2 = r / k, omF / (k * k)
+            phi = f0 + rk * gF + ok2
+            b = t0 + rk * tG + omT / (k * k) + _tail(rk, f0, gF, ok2, tGG, phi)
+            fits = (phi < 0.95) & (b < _TARGET * BETA) & (r * tmax <= k)
             need = np.where(fits, k, need)
         return need
 
@@ -257,6 +269,20 @@ class MatrixEvaluator:
         """Enclosure of det Delta(s) over the ball s."""
         with flint.ctx.workprec(prec):
             return self.delta_ball(s, prec).det()
+
+
+def _tail(r, f0, gF, omF, tGG, phi):
+    r"""Upper bound of |log det(I + F) - tr F| over a segment, ||F||_F <= phi < 1 (else inf or
+    nan: not accepted):  sum_{k>=2} |tr F^k| / k with |tr F^k| <= ||F||_F^2 ||F||_2^{k-2}, or
+    |tr F^2| / 2 + ||F||_F^2 ||F||_2 / (3 (1 - ||F||_2)) with F = F(m) + t G + Rem and
+    |tr F^2| <= r^2 |tr G^2| + f0^2 + 2 f0 (r ||G|| + omF) + omF (2 r ||G|| + omF)."""
+    up = 1.0 + 64 * _U
+    with np.errstate(all="ignore"):
+        rg = r * gF
+        q2 = (r * r * tGG + f0 * f0 + 2.0 * f0 * (rg + omF) + omF * (2.0 * rg + omF)) * up
+        first = phi * phi / (2.0 * (1.0 - phi)) * up
+        second = (0.5 * q2 + phi * phi * phi / (3.0 * (1.0 - phi))) * up
+        return np.where(phi < 1.0, np.minimum(first, second), np.inf)
 
 
 def _triangular_inverses(Dt, finite):
