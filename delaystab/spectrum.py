@@ -308,11 +308,14 @@ def _initial_N(dde: LinearDDE, K: int) -> int:
 
     Chebyshev interpolation of e^{lambda theta} on [-tau_max, 0] needs N a little above
     |lambda| tau_max / 2, and the K rightmost delay branches are spaced ~2 pi / tau_max apart; the
-    stiff ODE-like modes come from seeds (eig A0), so they need not raise N.  A guess too small
-    for one chain (a scalar equation: K roots up to |Im lambda| ~ pi (K + 2) / tau_max, resolved
-    up to |lambda| tau_max ~ 1.75 N) shows as a short listing and the next degree is tried before
-    any proof; the certified count raises N when a guess misses a root.
+    stiff ODE-like modes come from seeds (eig A0), so they need not raise N.  A scalar equation
+    has all K roots on one chain, up to |Im lambda| ~ pi (K + 2) / tau_max, and collocation
+    resolves |lambda| tau_max ~ 1.75 N: N ~ 2 (K + 2).  Otherwise a guess too small shows as a
+    short listing and the next degree is tried before any proof; the certified count raises N
+    when a guess misses a root.
     """
+    if dde.n == 1:
+        return int(min(max(2 * K + 4, 10), 60))
     return int(min(max(6 + 1.2 * K, 10), 60))
 
 
@@ -435,14 +438,18 @@ def _weight(inc) -> int:
     return inc.count if inc.symmetric else 2 * inc.count
 
 
-def _expand(inclusions, steps_of):
-    """The listed roots of inclusions (conjugates mirrored, clusters repeated by their count)."""
+def _expand(inclusions, steps_of, centroids=None):
+    """The listed roots of inclusions (conjugates mirrored, clusters repeated by their count;
+    a cluster listed at its centroid when ``centroids`` holds one for it)."""
     lam, err, bnd = [], [], []
     for inc in inclusions:
         c = inc.center
         e = steps_of(c) if inc.count == 1 or (inc.symmetric and inc.count == 2 and c.imag) \
             else inc.radius
         b = inc.radius if inc.certified else math.nan
+        if centroids and id(inc) in centroids:
+            c, e = centroids[id(inc)]
+            b = e
         if inc.symmetric and c.imag == 0:
             reps, pair = inc.count, [c]
         elif inc.symmetric:
@@ -538,13 +545,66 @@ def _certify(target, lam, steps, n_roots, re_min, max_evaluations):
         msgs.append(f"{len(unc)} root box(es) could not be certified")
     keep = right + across
     keep.sort(key=lambda i: (-i.center.real, -i.center.imag))
-    lam_l, err_l, bnd_l = _expand(keep, steps_of)
+    cents = _cluster_centroids(target, keep, gamma) if certified else None
+    lam_l, err_l, bnd_l = _expand(keep, steps_of, cents)
     order = np.lexsort((-lam_l.imag, -lam_l.real))
     lam_l, err_l, bnd_l = lam_l[order], err_l[order], bnd_l[order]
     if n_roots is not None:
         lam_l, err_l, bnd_l = lam_l[:n_roots], err_l[:n_roots], bnd_l[:n_roots]
     return _Listing(lam_l, err_l, bnd_l, np.ones(lam_l.size, bool), gamma, bool(certified), cnt,
                     incs, missing, "; ".join(msgs))
+
+
+_CENTROID_POINTS = 32
+
+
+def _cluster_centroids(target, incs, gamma):
+    """{id(inclusion): (centroid, bound)} for the proven clusters of a complete listing.
+
+    The members of a cluster are ill-conditioned (a double root moves like sqrt(eps)) but their
+    mean is not: (1/m) (1/2 pi i) oint s f'/f ds over a circle of radius rho around the cluster,
+    the trapezoidal rule on 32 points (error ~ (rho/d)^32 for the nearest other root at d >= rho
+    / 0.3; the listing is complete right of gamma, so the circle, kept right of gamma and clear of
+    every other inclusion, holds the cluster's roots only).  The listed value's bound is the
+    cluster radius plus its distance from the proven centre (the centroid lies in the disk: a
+    value that does not is discarded, as is one whose winding is not the count)."""
+    clusters = [i for i in incs if i.certified and i.count >= 2]
+    if not clusters:
+        return None
+    dde = as_dde(target)
+    out = {}
+    for inc in clusters:
+        c0 = inc.center
+        room = c0.real - gamma
+        for o in incs:
+            if o is not inc:
+                room = min(room, abs(o.center - c0) - o.radius,
+                           abs(o.center.conjugate() - c0) - o.radius)
+        if not inc.symmetric:
+            room = min(room, abs(c0.imag))          # the conjugate cluster stays outside
+        rho = 0.3 * room
+        if not (rho > 4.0 * inc.radius):
+            continue
+        th = 2 * np.pi * (np.arange(_CENTROID_POINTS) + 0.5) / _CENTROID_POINTS
+        u = rho * np.exp(1j * th)
+        with np.errstate(all="ignore"):
+            M = dde.characteristic_matrix(c0 + u)
+            Md = dde.characteristic_matrix_derivative(c0 + u)
+            try:
+                q = np.trace(np.linalg.solve(M, Md), axis1=-2, axis2=-1)     # f'/f
+            except np.linalg.LinAlgError:
+                continue
+        m = inc.count
+        wind = np.mean(u * q)
+        if not (np.all(np.isfinite(q)) and abs(wind - m) <= 1e-6 * m):
+            continue
+        c = c0 + np.mean(u * u * q) / m
+        if inc.symmetric:
+            c = complex(c.real, 0.0)
+        d = abs(c - c0)
+        if d <= inc.radius:
+            out[id(inc)] = (complex(c), float(inc.radius + d))
+    return out
 
 
 class _Box:

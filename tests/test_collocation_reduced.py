@@ -96,12 +96,19 @@ def test_reduced_collocation_converges_to_the_roots_of_the_servo_models():
 
 
 def test_scalar_listing_short_at_the_first_degree_is_not_certified_twice():
-    # x' = -x - 2 x(t - 1) with 12 roots: N = 20 resolves 6 pairs only; the next degree is
-    # tried before any proof.  Truth: Lambert W branches at 40 digits.
-    sp = ds.spectrum(ds.LinearDDE([[-1.0]], [(1.0, [[-2.0]])]), n_roots=12)
+    # x' = -x - 2 x(t - 1) with 12 roots: N = 20 resolves 6 pairs only (one chain), so the first
+    # degree of a scalar equation is 2 (K + 2); a degree still too small is skipped before any
+    # proof.  Truth: Lambert W branches at 40 digits.
+    scalar = ds.LinearDDE([[-1.0]], [(1.0, [[-2.0]])])
+    sp = ds.spectrum(scalar, n_roots=12)
     assert sp.certified
-    assert any(h.get("skipped") for h in sp.history)
     assert sum(1 for h in sp.history if not h.get("skipped")) == 1
+    assert sp.history[0]["N"] >= 28
+    # with a two-state copy (the old guess, N = 20) the short listing is skipped
+    two = ds.LinearDDE(np.diag([-1.0, -1.0]), [(1.0, np.diag([-2.0, -2.0]))])
+    sp2 = ds.spectrum(two, n_roots=12)
+    assert sp2.certified and sp2.history[0].get("skipped")
+    assert sum(1 for h in sp2.history if not h.get("skipped")) == 1
     z = mp.mpf(-2) * mp.exp(1)
     truth = sorted((complex(-1 + mp.lambertw(z, k)) for k in range(-7, 7)),
                    key=lambda c: (-c.real, -c.imag))[:12]

@@ -175,9 +175,20 @@ def test_double_root_at_3_pi_i_on_the_axis():
     assert sp.certified and sp.stability_certified and not sp.stable
     near = np.abs(sp.roots - 3j * math.pi) < 1e-4
     assert near.sum() == 2                 # the double root (split by the rounding of the data)
+    # truth: the two members by mpmath Newton from offset starts (Newton from a double root's
+    # centre converges linearly)
+    z0 = complex(sp.roots[near][0])
+    members = []
+    for off in (1e-6, -1e-6, 1e-6j, -1e-6j):
+        t = complex(mp.findroot(f, mp.mpc(z0 + off), tol=mp.mpf(10) ** -30, maxsteps=200))
+        if all(abs(t - u) > 1e-12 for u in members):
+            members.append(t)
+    assert len(members) == 2
     for z, b in zip(sp.roots[near], sp.error_bounds[near]):
-        t = mp.findroot(f, mp.mpc(z), tol=mp.mpf(10) ** -30)
-        assert abs(complex(t) - z) <= b    # honest bounds (1e6 too small before)
+        assert all(abs(t - z) <= b for t in members)     # honest bounds (1e6 too small before)
+    # a cluster is listed at its centroid, which is well-conditioned: the mean of the members
+    if sp.clusters:
+        assert abs(np.mean(members) - z0) <= 1e-12 * abs(z0)
     # the unstable count, independently: a fine floating winding number (LU determinants) on
     # the rectangle [0.05, H] x [-H, H], H from ||A0|| + ||A1|| (every root with Re s >= 0)
     H = 1.05 * (np.linalg.norm(sys.A0, 2) + np.linalg.norm(sys.delays[0][1], 2))
