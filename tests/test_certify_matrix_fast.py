@@ -273,3 +273,32 @@ def test_dense_two_delay_system_against_scalar_collocation(n, blas_single):
     cnt = ds.count_roots(sys, g)
     assert cnt.certified and cnt.on_boundary == 0 and cnt.method in ("float", "float+ball")
     assert int(cnt) == truth, (n, g, int(cnt), truth)
+
+
+def test_batched_factors_are_exact_triangles_with_the_right_permutation():
+    # the proof needs X upper triangular, Y unit lower triangular (exactly), the row order q of
+    # P D = L U and the sign of P; checked against numpy on a stack with a singular and a
+    # non-finite member
+    from delaystab.certify._matrix import _triangular_inverses
+    rng = np.random.default_rng(4)
+    n, K = 7, 6
+    D = rng.standard_normal((K, n, n)) + 1j * rng.standard_normal((K, n, n))
+    D[2, :, 3] = 0.0                                # exactly singular
+    D[4, 0, 0] = np.inf
+    finite = np.isfinite(D.sum(axis=(1, 2)))
+    XT, YT, q, parity, sing = _triangular_inverses(np.ascontiguousarray(D.transpose(0, 2, 1)),
+                                                   finite)
+    X, Y = XT.transpose(0, 2, 1), YT.transpose(0, 2, 1)
+    assert sing.tolist() == [False, False, True, False, True, False]
+    for k in range(K):
+        assert np.all(np.tril(X[k], -1) == 0) and np.all(np.triu(Y[k], 1) == 0)
+        assert np.all(np.diagonal(Y[k]) == 1)
+        if sing[k]:
+            assert np.array_equal(X[k], np.eye(n)) and np.array_equal(q[k], np.arange(n))
+            continue
+        P = np.eye(n)[q[k]]                          # (P D)[i] = D[q[i]]
+        assert np.allclose(P @ D[k] @ X[k] @ Y[k], np.eye(n), atol=1e-10)
+        assert round(np.linalg.det(P)) == (-1) ** int(parity[k])
+        # det(X Y) = prod X_ii and det D = sign(P) / prod X_ii (to rounding)
+        d = np.linalg.det(D[k])
+        assert abs(d * np.prod(np.diagonal(X[k])) * (-1) ** int(parity[k]) - 1) < 1e-10

@@ -48,7 +48,7 @@ from .._linalg import _ETA, UNIT_ROUNDOFF as _U, gamma
 from ._flint import abs_lb, abs_ub, acb, acb_mat, flint
 
 BETA = 1.32              # accepted angular half-width of a segment's cone (rad)
-_getrf, _trtri = lapack.zgetrf, lapack.ztrtri
+_getrf, _trtri, _laswp = lapack.zgetrf, lapack.ztrtri, lapack.dlaswp
 _CHUNK_BYTES = 1 << 24   # batch size of the LU pass (memory and cache bound)
 _E2 = 0.7183             # >= e - 2 >= (e^x - 1 - x) / x^2 for 0 <= x <= 1
 _TARGET = 0.95           # pieces of a failed segment are cut to reach this fraction of BETA
@@ -82,7 +82,7 @@ class MatrixEvaluator:
         self.taus = np.array([float(b.mid()) for b in self.base_arb])
         self.taus_ub = np.array([math.nextafter(float(b.upper()), math.inf) for b in self.base_arb])
         self.F = np.array([float(_fro(A, 2)) for A in self.mats])    # ||Aj||_F bounds
-        self._AT = np.array([A.T.ravel() for A in self.mats[1:]]).reshape(self.m, self.n * self.n)
+        self._AT = np.array([A.T.ravel() for A in self.mats]).astype(complex)   # rows Aj^T
         self._Aall = np.array(self.mats)
         self._acb_cache: dict = {}
         self.exact = True
@@ -120,9 +120,9 @@ class MatrixEvaluator:
         with np.errstate(all="ignore"):
             # Delta_hat(m)^T = m_hat I - A0^T - sum Z_j Aj^T, only to be factorised (its
             # rounding does not enter the bounds)
-            Dt = (Z @ self._AT).reshape(K, n, n)
-            np.negative(Dt, out=Dt)
-            Dt -= self.mats[0].T
+            coef = np.empty((K, m + 1), dtype=complex)
+            coef[:, 0], coef[:, 1:] = -1.0, -Z
+            Dt = (coef @ self._AT).reshape(K, n, n)
             Dt[:, diag, diag] += mh[:, None]
             finite = np.isfinite(Dt.sum(axis=(1, 2))) & np.isfinite(mh)
             XT, YT, q, parity, sing = _triangular_inverses(Dt, finite)
@@ -198,15 +198,13 @@ class MatrixEvaluator:
     def _need(self, r, f0, t0, gF, tG, omF, omT, tGG):
         """Into how many pieces (1, 2, 4, .., 64) a segment should be cut for its pieces to pass,
         predicted from the midpoint's values (the norms scale with r, the remainders with r^2)."""
-        need = np.full(r.shape, 64.0)
-        tmax = self.taus_ub.max(initial=0.0)
-        for k in (32.0, 16.0, 8.0, 4.0, 2.0, 1.0):
-            rk, ok2 = r / k, omF / (k * k)
-            phi = f0 + rk * gF + ok2
-            b = t0 + rk * tG + omT / (k * k) + _tail(rk, f0, gF, ok2, tGG, phi)
-            fits = (phi < 0.95) & (b < _TARGET * BETA) & (r * tmax <= k)
-            need = np.where(fits, k, need)
-        return need
+        k = np.array([1.0, 2.0, 4.0, 8.0, 16.0, 32.0])[:, None]
+        rk, ok2 = r / k, omF / (k * k)
+        phi = f0 + rk * gF + ok2
+        b = t0 + rk * tG + omT / (k * k) + _tail(rk, f0, gF, ok2, tGG, phi)
+        fits = (phi < 0.95) & (b < _TARGET * BETA) & (r * self.taus_ub.max(initial=0.0) <= k)
+        first = np.argmax(fits, axis=0)
+        return np.where(fits.any(axis=0), k[first, 0], 64.0)
 
     # -- ball pass ---------------------------------------------------------------------------
     def _acb_data(self, prec):
@@ -287,14 +285,17 @@ def _tail(r, f0, gF, omF, tGG, phi):
 
 def _triangular_inverses(Dt, finite):
     """For each matrix D of the stack (given as the C-ordered transposes Dt, overwritten):
-    LAPACK getrf P D = L U in place, then U^{-1} and L^{-1} in place (trtri), and
-    the transposes XT, YT of X = triu(U^{-1}) and Y = unit lower triangular L^{-1}, the row order q ((P D)[i] = D[q[i]])
-    and the parity of P.  Any float X, Y of these shapes are fine: det(P D X Y) = sign(P) det D
-    prod X_ii exactly.  Matrices that are not ``finite`` or singular get X = Y = I (flagged)."""
+    LAPACK getrf P D = L U in place, then U^{-1} and L^{-1} in place (trtri); returns the
+    transposes XT, YT of X = triu(U^{-1}) and Y = unit lower triangular L^{-1}, the row order q
+    ((P D)[i] = D[q[i]]) and the parity of P.  Any float X, Y of these shapes are fine:
+    det(P D X Y) = sign(P) det D prod X_ii exactly.  Matrices that are not ``finite`` or
+    singular get X = Y = I (flagged)."""
     K, n, _ = Dt.shape
     piv = np.empty((K, n), dtype=np.int64)
+    qf = np.empty((K, n))
     sing = ~finite
     base = np.arange(n)
+    col = base.astype(float)[:, None]
     for k in range(K):
         if sing[k]:
             continue
@@ -306,20 +307,14 @@ def _triangular_inverses(Dt, finite):
             sing[k] = True        # (or the wrappers copied: then nothing was inverted in place)
             continue
         piv[k] = p
+        qf[k] = _laswp(col, p)[:, 0]              # the row order q: (P D)[i] = D[q[i]]
     Dt[sing] = np.eye(n)
     piv[sing] = base
+    qf[sing] = base
     # Dt[k] holds (U^{-1} upper + L^{-1} strictly lower)^T
     XT = np.tril(Dt)
     YT = np.triu(Dt, 1)
     YT[:, base, base] = 1.0
-    # row interchanges -> the row order q with (P D)[i] = D[q[i]], vectorised over the stack
-    q = np.broadcast_to(base, (K, n)).copy()
-    at = np.arange(K)
-    parity = np.zeros(K, dtype=np.int64)
-    for i in range(n):
-        j = piv[:, i]
-        qi = q[:, i].copy()
-        q[:, i] = q[at, j]
-        q[at, j] = qi
-        parity ^= (j != i)
+    q = qf.astype(np.int64)
+    parity = np.count_nonzero(piv != base, axis=1) & 1       # one transposition per pivot move
     return XT, YT, q, parity, sing
