@@ -25,12 +25,12 @@ import time
 import numpy as np
 
 
-def ehs_family():
-    """The 5-state EHS loop (3) of the bare rod: the chart of issue 11 and of the recorded
-    baselines (the default preset is the loaded aileron since 0.2)."""
+def ehs_family(preset="bare"):
+    """The 5-state EHS loop (3): by default the bare rod, the chart of issue 11 and of the
+    recorded baselines (``--preset aileron``: the loaded surface, the models' default since 0.2)."""
     import delaystab.models as models
-    M = models.get("ehs", preset="bare")
-    return M, M.parameters["k"], M.parameters["tau0"], "models.get('ehs', preset='bare')"
+    M = models.get("ehs", preset=preset)
+    return M, M.parameters["k"], M.parameters["tau0"], f"models.get('ehs', preset={preset!r})"
 
 
 def baseline_cells(fam, cells, N=20):
@@ -59,11 +59,12 @@ def main(argv=None):
     ap.add_argument("--sample", type=int, default=200)
     ap.add_argument("--skip-memory", action="store_true")
     ap.add_argument("--memory-only", action="store_true")
+    ap.add_argument("--preset", default="bare", help="EHS preset (bare: the recorded baselines)")
     a = ap.parse_args(argv)
     if a.memory_only:
         return memory_child()
     from delaystab.charts import stability_chart
-    fam, k0, t0, what = ehs_family()
+    fam, k0, t0, what = ehs_family(a.preset)
     n = a.n
     x = ("k", 0.05 * k0, 4.0 * k0, n)
     y = ("tau0", 0.2 * t0, 6.0 * t0, n)
@@ -114,9 +115,21 @@ def main(argv=None):
     print(f"baseline: {1e3 * per_cell:.2f} ms/cell (single-threaded BLAS; {1e3 * dt_a / max(h, 1):.2f} ms before "
           f"the chart, {1e3 * dt_b / max(len(cells) - h, 1):.2f} ms after) -> {base_serial:.1f} s serial for "
           f"{n * n} cells ({base_2core:.1f} s on 2 cores)")
+    # the accuracy truth (untimed): the certified spectrum of each sampled cell (collocation +
+    # Newton on det Delta + proof), a path independent of the chart's quasi-polynomial Newton; the
+    # raw N = 20 baseline is an unpolished eigenvalue (its N = 20 / 28 agreement does not make it
+    # accurate to 1e-8 on a stiff loop)
+    from delaystab import spectrum
+    # (the chart's grid Newton stops at 1e-11 relative to |lambda|: errors are taken relative to
+    # the modulus of the rightmost root)
+    sps = [spectrum(call(k, t), n_roots=2) for k, t in cells]
+    truth = np.array([sp.abscissa for sp in sps])
+    err_t = np.abs(mine - truth) / np.array([max(1.0, abs(sp.roots[0])) for sp in sps])
     print(f"agreement on {len(cells)} sampled cells: classification {'identical' if cls_ok else 'DIFFERENT'}; "
-          f"abscissa max rel. diff {err[both].max() if both.any() else float('nan'):.2e} on {both.sum()} "
-          f"cells where both converged ({(~conv).sum()} baseline cells not converged at N=20)")
+          f"abscissa max rel. diff {err[both].max() if both.any() else float('nan'):.2e} against the raw "
+          f"baseline on {both.sum()} cells where its N = 20 and 28 agree ({(~conv).sum()} not); "
+          f"{np.nanmax(err_t):.2e} (relative to |lambda|) against the certified spectrum on all "
+          f"{len(cells)}")
     ratio_s = base_serial / t_chart
     ratio_c = base_cpu / c_chart
     print(f"RATIO: chart ({a.jobs} process{'es' if a.jobs > 1 else ''}) is {ratio_s:.0f}x faster than the "
@@ -124,7 +137,7 @@ def main(argv=None):
           f"{base_2core / t_chart:.0f}x vs the baseline on 2 cores; grid fill alone {base_serial / d['time_fill']:.0f}x")
     print(f"target >= 200x (one process, exact boundaries, certified regions): "
           f"{'met' if max(ratio_s, ratio_c) >= 200 and certified and 'closed form' in kinds else 'MISSED'}")
-    ok = cls_ok and certified and (not both.any() or err[both].max() <= 1e-8)
+    ok = cls_ok and certified and bool(np.all(err_t <= 1e-10))
 
     if not a.skip_memory:
         out = subprocess.run([sys.executable, __file__, "--memory-only"], capture_output=True, text=True)
