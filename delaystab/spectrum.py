@@ -308,13 +308,15 @@ def _initial_N(dde: LinearDDE, K: int) -> int:
 
     Chebyshev interpolation of e^{lambda theta} on [-tau_max, 0] needs N a little above
     |lambda| tau_max / 2, and the K rightmost delay branches are spaced ~2 pi / tau_max apart; the
-    stiff ODE-like modes come from seeds (eig A0), so they need not raise N.  A scalar equation
-    has all K roots on one chain, up to |Im lambda| ~ pi (K + 2) / tau_max, and collocation
-    resolves |lambda| tau_max ~ 1.75 N: N ~ 2 (K + 2).  Otherwise a guess too small shows as a
-    short listing and the next degree is tried before any proof; the certified count raises N
-    when a guess misses a root.
+    stiff ODE-like modes come from seeds (eig A0), so they need not raise N.  A scalar equation,
+    or a system whose delays read one direction (a servo's control or valve delay), has its
+    delay roots on one chain, up to |Im lambda| ~ pi (K + 2) / tau_max, and collocation resolves
+    |lambda| tau_max ~ 1.75 N: N ~ 2 (K + 2) (the reduced collocation keeps this cheap; it is
+    used from 4 states).  Otherwise a guess too small shows as a short listing and the next
+    degree is tried before any proof; the certified count raises N when a guess misses a root.
     """
-    if dde.n == 1:
+    if dde.n == 1 or (dde.n >= _REDUCED_MIN_STATES
+                      and collocation.delay_row_space(dde).shape[0] == 1):
         return int(min(max(2 * K + 4, 10), 60))
     return int(min(max(6 + 1.2 * K, 10), 60))
 
