@@ -49,7 +49,8 @@ from ._flint import abs_lb, abs_ub, acb, acb_mat, flint
 
 BETA = 1.32              # accepted angular half-width of a segment's cone (rad)
 _getrf, _trtri, _laswp = lapack.zgetrf, lapack.ztrtri, lapack.dlaswp
-_CHUNK_BYTES = 1 << 24   # batch size of the LU pass (memory and cache bound)
+_CHUNK_BYTES = 1 << 21   # the products [M, Aj M] of one batch (~ a core's L2 cache: 2x faster at
+                         # n = 60 than 4x larger batches)
 _E2 = 0.7183             # >= e - 2 >= (e^x - 1 - x) / x^2 for 0 <= x <= 1
 _TARGET = 0.95           # pieces of a failed segment are cut to reach this fraction of BETA
 
@@ -94,7 +95,7 @@ class MatrixEvaluator:
         ``need`` estimates into how many pieces a failed segment should be cut."""
         K = mh.shape[0]
         n = self.n
-        per = max(1, _CHUNK_BYTES // (16 * (10 + self.m) * n * n))
+        per = max(4, _CHUNK_BYTES // (16 * (2 + self.m) * n * n))
         ok = np.zeros(K, dtype=bool)
         phase = np.zeros(K)
         hopeless = np.ones(K, dtype=bool)
