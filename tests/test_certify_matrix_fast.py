@@ -302,3 +302,21 @@ def test_batched_factors_are_exact_triangles_with_the_right_permutation():
         # det(X Y) = prod X_ii and det D = sign(P) / prod X_ii (to rounding)
         d = np.linalg.det(D[k])
         assert abs(d * np.prod(np.diagonal(X[k])) * (-1) ** int(parity[k]) - 1) < 1e-10
+
+
+def test_delay_free_system_beyond_the_expansion():
+    # an ODE with 14 states (no delay: the matrix evaluator alone); truth: mpmath eigenvalues
+    rng = np.random.default_rng(14)
+    n = 14
+    A = rng.standard_normal((n, n)) - 0.3 * np.eye(n)
+    with mp.workdps(DPS):
+        ev = np.array([complex(z) for z in mp.eig(mp.matrix(A.tolist()))[0]])
+    re = np.sort(ev.real)
+    gaps = np.diff(re)
+    i = int(np.argmax(gaps))
+    g = 0.5 * (re[i] + re[i + 1])
+    assert gaps[i] > 1e-2
+    c = ds.count_roots(ds.LinearDDE(A), g)
+    assert charfun(ds.LinearDDE(A)).expansion is None
+    assert c.certified and c.on_boundary == 0 and c.method in ("float", "float+ball")
+    assert int(c) == int(np.count_nonzero(ev.real > g))
