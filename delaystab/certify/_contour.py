@@ -23,12 +23,14 @@ import math
 
 import numpy as np
 
-from ._flint import acb, arb, flint
+from ._flint import acb, flint
 from .._linalg import UNIT_ROUNDOFF as _U
-from ._sides import _FINE, LEVELS, ArcSet, Line, SideSet, _scaled, anchor_at, pow2_at_least
+from ._sides import _FINE, LEVELS, ArcSet, Line, SideSet, anchor_at, pow2_at_least
 from ._system import PRECISIONS, CharFunction
 
 _CHUNK = 50_000          # segments per vectorised float call (memory bound)
+_FEW = 64                # at most this many failed segments: cut each into _BOOST times more
+_BOOST = 4.0             # pieces (a round costs ~0.2 ms whatever its size; pieces ~2 us)
 
 
 class BudgetExceeded(Exception):
@@ -122,72 +124,25 @@ def _ball_segment(cf, side, j0, j1, budget, prec_index=0, max_prec=len(PRECISION
     return cones, bad
 
 
-def _real_signs(cf: CharFunction, xs, budget, use_float: bool = True, ball: bool = True):
-    """Certified signs (+1/-1, 0 if not certified: a root there) of the real values f(x)."""
-    xs = [float(x) for x in xs]
-    out = np.zeros(len(xs), dtype=np.int64)
-    if use_float and xs:
-        m = len(cf.base_arb)
-        Z = np.zeros((len(xs), m), dtype=complex)
-        Zub = np.zeros((len(xs), m))
-        eps = np.zeros((len(xs), m))
-        fine = np.ones(len(xs), dtype=bool)
-        for i, x in enumerate(xs):
-            for k, h in enumerate(cf.base_arb):
-                z, E, e = _scaled(-(h * arb(x)), -float(h.mid()) * x / math.log(2.0))
-                if E > 1000 or not math.isfinite(e):
-                    fine[i] = False
-                elif E > -1000:
-                    Z[i, k] = math.ldexp(z.real, E)
-                    Zub[i, k] = abs(z.real) * (1 + e) * 2.0 ** E * (1 + 4 * _U)
-                    eps[i, k] = e
-                else:
-                    Zub[i, k] = 2.0 ** -999
-        budget.spend_float(len(xs))
-        mh = np.array(xs, dtype=complex)
-        todo = fine.copy()
-        for ev in cf.floats:
-            idx = np.flatnonzero(todo)
-            if idx.size == 0:
-                break
-            ok, ph, _, _ = ev.float_check(mh[idx], np.zeros(idx.size), np.zeros(idx.size), Z[idx],
-                                          eps[idx], Zub[idx], Zub[idx], ~fine[idx])
-            out[idx[ok]] = np.where(np.cos(ph[ok]) > 0, 1, -1)
-            todo[idx[ok]] = False
-    for i, x in enumerate(xs):
-        if out[i] or not ball:
-            continue
-        for prec in PRECISIONS:
-            budget.spend_ball()
-            sg = cf.real_sign_ball(x, prec)
-            if sg:
-                out[i] = sg
-                break
-    return out
-
-
-def _split(sid, j0, j1, need):
-    """Cut failed segments into 2^q equal pieces, 2^q ~ the estimated need (2 .. 8), never
-    below the finest width 2."""
+def _split(sid, j0, j1, need, boost: float = 1.0):
+    """Cut failed segments into 2^q equal pieces, 2^q ~ the estimated need (2 .. 8, times
+    ``boost`` when few segments are pending: one more round costs more than extra pieces),
+    never below the finest width 2."""
     if j0.size == 0:
         return sid, j0, j1
+    top = 8.0 * boost
     with np.errstate(invalid="ignore", over="ignore"):
-        q = np.ceil(np.log2(np.clip(np.nan_to_num(need, nan=2.0, posinf=8.0), 2.0, 8.0)))
-    q = q.astype(np.int64)
-    width = j1 - j0
-    q = np.minimum(q, np.floor(np.log2(width // 2)).astype(np.int64))
+        want = np.clip(np.nan_to_num(need * boost, nan=2.0, posinf=top), 2.0, top)
+    width = j1 - j0                   # powers of two
+    q = np.minimum(np.ceil(np.log2(want)).astype(np.int64),
+                   np.floor(np.log2(width // 2)).astype(np.int64))
     q = np.maximum(q, 1)
     pieces = np.int64(1) << q
-    out_s, out_a, out_b = [], [], []
-    for p in np.unique(pieces):
-        sel = pieces == p
-        a, w = j0[sel], width[sel] // p
-        offs = np.arange(p, dtype=np.int64)
-        s0 = (a[:, None] + offs[None, :] * w[:, None]).ravel()
-        out_s.append(np.repeat(sid[sel], p))
-        out_a.append(s0)
-        out_b.append(s0 + np.repeat(w, p))
-    return np.concatenate(out_s), np.concatenate(out_a), np.concatenate(out_b)
+    w = width >> q
+    rep = np.repeat(np.arange(pieces.size), pieces)
+    k = np.arange(rep.size, dtype=np.int64) - (np.cumsum(pieces) - pieces)[rep]
+    a = j0[rep] + k * w[rep]
+    return sid[rep], a, a + w[rep]
 
 
 def walk(cf: CharFunction, contours, budget, use_float: bool = True, quick: bool = False,
@@ -220,6 +175,8 @@ def walk(cf: CharFunction, contours, budget, use_float: bool = True, quick: bool
             acc_s.append(sid[ok])
             acc_a.append(j0[ok])
             acc_p.append(ph[ok])
+            if ok.all():
+                break
             fail = ~ok
             # floating point is out of its depth where the predicted piece would be narrower
             # than the finest width (a high multiplicity, an ill-conditioned cluster): those go
@@ -229,8 +186,11 @@ def walk(cf: CharFunction, contours, budget, use_float: bool = True, quick: bool
                                         >= 2.0 * minw)
             split = fail & ~hopeless & (j1 - j0 >= 2 * minw)
             rest = fail & ~split
-            to_ball.extend(zip(sid[rest].tolist(), j0[rest].tolist(), j1[rest].tolist()))
-            sid, j0, j1 = _split(sid[split], j0[split], j1[split], need[split])
+            if rest.any():
+                to_ball.extend(zip(sid[rest].tolist(), j0[rest].tolist(), j1[rest].tolist()))
+            nsplit = int(np.count_nonzero(split))
+            sid, j0, j1 = _split(sid[split], j0[split], j1[split], need[split],
+                                 _BOOST if nsplit <= _FEW else 1.0)
     else:
         to_ball = list(zip(sid.tolist(), j0.tolist(), j1.tolist()))
     bad = [[] for _ in contours]
@@ -246,23 +206,15 @@ def walk(cf: CharFunction, contours, budget, use_float: bool = True, quick: bool
             ball_a.append(aa)
             ball_p.append(ph)
         bad[owner[k]].extend((k - first[owner[k]], z) for z in bd)
-    cs = np.concatenate(acc_s + [np.array(ball_s, dtype=np.int64)])
-    ca = np.concatenate(acc_a + [np.array(ball_a, dtype=np.int64)])
-    cp = np.concatenate(acc_p + [np.array(ball_p, dtype=float)])
+    if ball_s:
+        acc_s.append(np.array(ball_s, dtype=np.int64))
+        acc_a.append(np.array(ball_a, dtype=np.int64))
+        acc_p.append(np.array(ball_p, dtype=float))
+    cs = np.concatenate(acc_s) if acc_s else np.zeros(0, np.int64)
+    ca = np.concatenate(acc_a) if acc_a else np.zeros(0, np.int64)
+    cp = np.concatenate(acc_p) if acc_p else np.zeros(0)
     order = np.lexsort((ca, cs))
     cs, cp = cs[order], cp[order]
-    # certified signs of the real-axis end points of the half contours, in one pass
-    ends = [(ci, c.sides[0].P.real, c.sides[-1].Q.real) for ci, c in enumerate(contours)
-            if c.half and not bad[ci]]
-    signs = _real_signs(cf, [x for _, a, b in ends for x in (a, b)], budget, use_float, ball)
-    sign_of = {}
-    for t, (ci, _, _) in enumerate(ends):
-        s0, s1 = int(signs[2 * t]), int(signs[2 * t + 1])
-        sign_of[ci] = (s0, s1)
-        if s0 == 0:
-            bad[ci].append((-1, contours[ci].sides[0].P))
-        if s1 == 0:
-            bad[ci].append((len(contours[ci].sides), contours[ci].sides[-1].Q))
     bounds = np.searchsorted(cs, first)
     out = []
     for ci, c in enumerate(contours):
@@ -271,9 +223,12 @@ def walk(cf: CharFunction, contours, budget, use_float: bool = True, quick: bool
             continue
         phases = cp[bounds[ci]:bounds[ci + 1]]
         if c.half:
-            s0, s1 = sign_of[ci]
-            phases = np.concatenate([[0.0 if s0 > 0 else math.pi], phases,
-                                     [0.0 if s1 > 0 else math.pi]])
+            # f is real on the axis, so arg f is 0 or pi at the end points; the end segments'
+            # cones (half-width < 76 deg, centred within 1e-7 rad) contain it: the sign of the
+            # cosine of their centre is the sign of f there
+            s0 = 0.0 if math.cos(phases[0]) > 0 else math.pi
+            s1 = 0.0 if math.cos(phases[-1]) > 0 else math.pi
+            phases = np.concatenate([[s0], phases, [s1]])
         else:
             phases = np.concatenate([phases, phases[:1]])
         d = np.diff(phases)

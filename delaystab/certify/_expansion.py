@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from .._linalg import UNIT_ROUNDOFF as _U, gamma
-from ._flint import abs_lb, abs_ub, acb, acb_mat, arb, flint
+from ._flint import _abs_scaled, abs_lb, acb, acb_mat, arb, flint
 
 ACCEPT = 0.968           # enclosure radius / |centre| accepted on a segment
 
@@ -80,6 +80,14 @@ class Expansion:
                             for row in B["Q3"]], dtype=float).reshape(self.T, self.n + 1)
         self.cabs = np.abs(self.cmid)
         self._eta = 2.0 * gamma(2 * (self.n + self.T + 4))
+        # f, f', f'' stacked: one product per table for the three values and their error sums
+        self._C3 = np.ascontiguousarray(np.concatenate([self.cmid, self.qmid, self.q2mid]).T)
+        self._A3 = np.ascontiguousarray(
+            np.concatenate([self.cabs, np.abs(self.qmid), np.abs(self.q2mid)]).T)
+        self._R3 = np.ascontiguousarray(np.concatenate([self.crad, self.qrad, self.q2rad]).T)
+        self._pos = (self.idx > 0).astype(float).T          # (m, T): term t uses z_j
+        self._hub = np.array([float(b.upper()) for b in self.base_arb]) * (1 + 4 * _U)
+        self._gsum = 1.0 + 4 * (self.n + self.T + 8) * _U
 
     # -- ball data per precision ---------------------------------------------------------------
     def _ball_data(self, prec: int) -> dict:
@@ -118,70 +126,72 @@ class Expansion:
 
     # -- floating pass ---------------------------------------------------------------------------
     def _terms(self, Z, dtype=complex):
-        """E_t = prod_j Z_j^idx_tj, shape (K, T)."""
+        """E_t = prod_j Z_j^idx_tj (powers by repeated multiplication), shape (K, T)."""
         K = Z.shape[0]
-        E = np.ones((K, self.T), dtype=dtype)
+        E = None
         for j in range(self.m):
             p = int(self.maxpow[j])
-            zp = np.ones((K, p + 1), dtype=dtype)
-            for k in range(1, p + 1):
-                zp[:, k] = zp[:, k - 1] * Z[:, j]
-            E = E * zp[:, self.idx[:, j]]
-        return E
+            zp = np.empty((K, p + 1), dtype=dtype)
+            zp[:, 0] = 1.0
+            if p:
+                zp[:, 1:] = Z[:, j:j + 1]
+                np.multiply.accumulate(zp[:, 1:], axis=1, out=zp[:, 1:])
+            g = zp[:, self.idx[:, j]]
+            E = g if E is None else E * g
+        return np.ones((K, self.T), dtype=dtype) if E is None else E
+
+    def _powers(self, x):
+        """x^0 .. x^n by repeated multiplication, shape (K, n + 1)."""
+        P = np.empty((x.shape[0], self.n + 1), dtype=x.dtype)
+        P[:, 0] = 1.0
+        if self.n:
+            P[:, 1:] = x[:, None]
+            np.multiply.accumulate(P[:, 1:], axis=1, out=P[:, 1:])
+        return P
 
     def _jet(self, mh, dm, Z, eps, Zub):
         """f, f', f'' at the points mh in floating point and bounds of their errors.
 
-        Returns (f0, f1, f2, e0, e1, e2, Mabs, bad): |f^(k)(m) - fk| <= ek for the exact points
-        m with |m - mh| <= dm; Mabs >= |m|; ``bad`` flags points outside the analysed range.
+        Returns (F, Ferr, Mabs, bad): F (K, 3) holds f, f', f'' and |f^(k)(m) - F[:, k]| <=
+        Ferr[:, k] for the exact points m with |m - mh| <= dm; Mabs >= |m|; ``bad`` flags
+        points outside the analysed range.
         """
-        n, T = self.n, self.T
-        K = mh.shape[0]
+        n, T, K = self.n, self.T, mh.shape[0]
         gpow = 1.0 + 4 * (n + 2) * _U
         E = self._terms(Z)
-        epsE = (np.sum(self.maxpow * (eps + 3 * _U), axis=1) * 1.01)[:, None] if self.m \
-            else 0.0
+        if self.m:
+            epsE = (((eps + 3 * _U) @ self.maxpow.astype(float)) * 1.01)[:, None]
+            # E_t computed as 0 (an underflowed z_j it uses): only |E_t| <= Eub_t is known
+            under = ((Z == 0) @ self._pos) > 0
+        else:
+            epsE, under = 0.0, np.zeros((K, T), dtype=bool)
         Eub = self._terms(Zub, float) * gpow           # >= |E| and >= |E_hat| / (1 + epsE)
-        under = self._terms((Z != 0).astype(float), float) == 0    # E_t computed as 0
         Eabs = Eub * (1.0 + epsE)
-        pw = np.ones((K, n + 1), dtype=complex)
-        for i in range(1, n + 1):
-            pw[:, i] = pw[:, i - 1] * mh
-        f0 = np.sum((pw @ self.cmid.T) * E, axis=1)
-        f1 = np.sum((pw @ self.qmid.T) * E, axis=1)
-        f2 = np.sum((pw @ self.q2mid.T) * E, axis=1)
-        Mabs = (abs_ub(mh) + dm) * (1.0 + 2 * _U)
-        lb = abs_lb(mh)
+        F = ((self._powers(mh) @ self._C3).reshape(K, 3, T) * E[:, None, :]).sum(axis=2)
+        am = _abs_scaled(mh)
+        Mabs = (am * (1.0 + 8 * _U) + dm) * (1.0 + 2 * _U)
+        lb = am * (1.0 - 8 * _U)
         kappa = n * (3 * _U + np.where(lb > 0, dm / np.where(lb > 0, lb, 1.0), 0.0)) * 1.01
         kappa = np.where((lb > 0) | (dm == 0), kappa, np.inf)
-        Mp = np.ones((K, n + 1))
-        for i in range(1, n + 1):
-            Mp[:, i] = Mp[:, i - 1] * Mabs
-        Mp *= gpow
+        Mp = self._powers(Mabs) * gpow
         eta = ((self._eta + kappa) * 1.05)[:, None] + 1.05 * epsE
         Eund = np.where(under, Eub, 0.0)
-        gsum = 1.0 + 4 * (n + T + 8) * _U          # rounding of the bound sums themselves
-
-        def err(cabs, crad):
-            P = Mp @ cabs.T
-            return (np.sum(eta * P * Eabs, 1) + np.sum((Mp @ crad.T) * Eabs, 1)
-                    + np.sum(P * Eund, 1)) * gsum + 2.0 ** -1000
-        e0 = err(self.cabs, self.crad)
-        e1 = err(np.abs(self.qmid), self.qrad)
-        e2 = err(np.abs(self.q2mid), self.q2rad)
-        bad = ~np.isfinite(f0) | ~np.isfinite(e0) | (kappa > 1e-6) | (Mabs > 2.0 ** 200)
-        return f0, f1, f2, e0, e1, e2, Mabs, bad
+        # sum_t (eta P + Prad) Eabs + P Eund for f, f', f'' (P = |coefficients| |m|^i); gsum:
+        # the rounding of the bound sums themselves
+        P = (Mp @ self._A3).reshape(K, 3, T)
+        Pr = (Mp @ self._R3).reshape(K, 3, T)
+        Ferr = (((eta[:, :, None] * P + Pr) * Eabs[:, None, :] + P * Eund[:, None, :])
+                .sum(axis=2) * self._gsum + 2.0 ** -1000)
+        bad = ~np.isfinite(F[:, 0]) | ~np.isfinite(Ferr[:, 0]) | (kappa > 1e-6) \
+            | (Mabs > 2.0 ** 200)
+        return F, Ferr, Mabs, bad
 
     def _m3(self, Mabs, r, Ymax):
         """Term-wise bound of |f'''| over |s| <= Mabs + r with |z_j(s)| <= Ymax."""
         n, T = self.n, self.T
-        K = Mabs.shape[0]
         W = self._terms(Ymax, float) * (1.0 + 4 * (n + 2) * _U)
-        S = (Mabs + r) * (1.0 + 2 * _U)
-        Sp = np.ones((K, n + 1))
-        for i in range(1, n + 1):
-            Sp[:, i] = Sp[:, i - 1] * S
-        return np.sum((W @ self.A3) * Sp, axis=1) * (1.0 + 2 * (n + T + 4) * _U)
+        Sp = self._powers((Mabs + r) * (1.0 + 2 * _U))
+        return ((W @ self.A3) * Sp).sum(axis=1) * (1.0 + 2 * (n + T + 4) * _U)
 
     def float_check(self, mh, dm, r, Z, eps, Zub, Ymax, unsafe):
         """Certify segments in floating point: (ok, phase, hopeless, need) (see module notes).
@@ -192,19 +202,20 @@ class Expansion:
         of |z_j| over each segment.  ``need`` estimates into how many pieces a failed segment
         should be cut.
         """
-        gsum = 1.0 + 4 * (self.n + self.T + 8) * _U
         with np.errstate(all="ignore"):
-            f0, f1, f2, e0, e1, e2, Mabs, bad = self._jet(mh, dm, Z, eps, Zub)
+            F, Fe, Mabs, bad = self._jet(mh, dm, Z, eps, Zub)
             M3 = self._m3(Mabs, r, Ymax)
-            rho = (e0 + r * (abs_ub(f1) + e1) + 0.5 * r * r * (abs_ub(f2) + e2)
-                   + (r * r * r / 6.0) * M3) * gsum + 2.0 ** -1000
-            flb = abs_lb(f0)
+            Fa = _abs_scaled(F)
+            Fub = Fa * (1.0 + 8 * _U)
+            flb = Fa[:, 0] * (1.0 - 8 * _U)
+            rho = (Fe[:, 0] + r * (Fub[:, 1] + Fe[:, 1]) + 0.5 * r * r * (Fub[:, 2] + Fe[:, 2])
+                   + (r * r * r / 6.0) * M3) * self._gsum + 2.0 ** -1000
             bad = bad | unsafe | ~np.isfinite(rho)
             ok = (rho < ACCEPT * flb) & ~bad
-            hopeless = ~(e0 < 0.4 * flb) | bad
+            hopeless = ~(Fe[:, 0] < 0.4 * flb) | bad
             # first order: pieces for r |f'| / |f| ~ 0.55
-            need = r * abs_ub(f1) / np.maximum(0.55 * flb, 1e-300)
-        return ok, np.angle(f0), hopeless, need
+            need = r * Fub[:, 1] / np.maximum(0.55 * flb, 1e-300)
+        return ok, np.angle(F[:, 0]), hopeless, need
 
     def rouche(self, mh, Z, eps, Zub, rho):
         """Disks |s - mh| <= rho proven to hold exactly one (simple) root (bool per point).
@@ -213,17 +224,17 @@ class Expansion:
         (|f2| + e2) rho^2 / 2 + M3 rho^3 / 6 < |f1_hat| rho = |g|, so f has as many zeros in the
         disk as g: one.  ``mh`` are exact points (floats), Z their exponentials.
         """
-        gsum = 1.0 + 4 * (self.n + self.T + 8) * _U
         with np.errstate(all="ignore"):
-            f0, f1, f2, e0, e1, e2, Mabs, bad = self._jet(mh, np.zeros(mh.shape), Z, eps, Zub)
-            x = rho[:, None] * np.array([float(b.upper()) for b in self.base_arb]) \
-                * (1 + 4 * _U) if self.m else np.zeros((mh.size, 0))
+            F, Fe, Mabs, bad = self._jet(mh, np.zeros(mh.shape), Z, eps, Zub)
+            Fa = _abs_scaled(F)
+            x = rho[:, None] * self._hub
             Ymax = Zub * np.where(x <= 1.0, 1.0 + 2.0 * x, np.inf) * (1 + 4 * _U)
             M3 = self._m3(Mabs, rho, Ymax)
-            lhs = (abs_ub(f0) + e0 + rho * e1 + 0.5 * rho * rho * (abs_ub(f2) + e2)
-                   + (rho * rho * rho / 6.0) * M3) * gsum * (1 + 8 * _U) + 2.0 ** -1000
-            ok = (lhs < rho * abs_lb(f1)) & ~bad & np.isfinite(lhs)
-        return ok, f0, f1, e0
+            lhs = (Fa[:, 0] * (1.0 + 8 * _U) + Fe[:, 0] + rho * Fe[:, 1]
+                   + 0.5 * rho * rho * (Fa[:, 2] * (1.0 + 8 * _U) + Fe[:, 2])
+                   + (rho * rho * rho / 6.0) * M3) * self._gsum * (1 + 8 * _U) + 2.0 ** -1000
+            ok = (lhs < rho * (Fa[:, 1] * (1.0 - 8 * _U))) & ~bad & np.isfinite(lhs)
+        return ok, F[:, 0], F[:, 1], Fe[:, 0]
 
     # -- ball pass -------------------------------------------------------------------------------
     def _exps_ball(self, s, B):
@@ -342,9 +353,14 @@ class Expansion:
         if not np.any(b > 0):
             return 0.0
 
-        def positive(x):  # x^n > sum b_i x^i, i.e. 1 > sum b_i x^(i - n), with a margin
-            with np.errstate(all="ignore"):
-                v = float(np.dot(b, np.float64(x) ** (np.arange(n) - n)))
+        bl = [float(v) for v in b]
+
+        def positive(x):  # x^n > sum b_i x^i, i.e. 1 > sum b_i y^(n - i), y = 1/x, with a margin
+            # Horner in y over nonnegative terms: relative rounding <= 2 (n + 1) u << 1e-9
+            y = 1.0 / x
+            v = 0.0
+            for bi in bl:
+                v = (v + bi) * y
             return math.isfinite(v) and 1.0 > v * (1.0 + 1e-9)
         hi = max(1.0, float(b.sum())) * 1.001
         lo = 0.0

@@ -285,19 +285,19 @@ def _point_inclusions(cf, z, e, scale, sep):
         return {}
     m = len(cf.base_arb)
     Z = np.zeros((z.size, m), dtype=complex)
-    Zub = np.zeros((z.size, m))
     eps = np.zeros((z.size, m))
     fine = np.ones(z.size, dtype=bool)
-    for i, w in enumerate(z):
+    hm = [-float(h.mid()) / math.log(2.0) for h in cf.base_arb]
+    for i, w in enumerate(z.tolist()):
         wb = acb(w.real, w.imag)
         for k, h in enumerate(cf.base_arb):
-            v, E, err = _scaled(-(h * wb), -float(h.mid()) * w.real / math.log(2.0))
+            v, E, err = _scaled(-(h * wb), hm[k] * w.real)
             if abs(E) > 900 or not math.isfinite(err):
                 fine[i] = False
                 continue
             Z[i, k] = complex(math.ldexp(v.real, E), math.ldexp(v.imag, E))
-            Zub[i, k] = float(abs_ub(Z[i, k])) * (1 + err)
             eps[i, k] = err
+    Zub = abs_ub(Z) * (1 + eps)
     # first pass: the error bound radius from |f| + its rounding over |f'|
     probe = np.maximum(64.0 * e, 2.0 ** -44 * scale)
     _, f0, f1, e0 = ev.rouche(z, Z, eps, Zub, probe)

@@ -30,6 +30,8 @@ LEVELS = 40              # dyadic levels below the initial grid (min width ~ 1e-
 _FINE = 2.0 ** -6        # |argument| of the Taylor factor
 _TAYLOR = 8              # terms: |w|^8/8! e^|w| < 2^-63 for |w| <= 2^-6
 _SAFE_EXP = 900          # |log2 z| beyond this is left to ball arithmetic
+_LN2 = arb(2).log()      # a ball containing ln 2 (valid at any working precision)
+_ROWS = 1 << 16          # (points x delays x levels) per vectorised block of the coarse product
 
 
 def _to_float(z) -> tuple[complex, float]:
@@ -51,7 +53,7 @@ def _scaled(w, log2_estimate: float):
     if not math.isfinite(log2_estimate) or abs(log2_estimate) > 1e6:
         return complex("nan"), 0, math.inf      # far outside any double: ball arithmetic only
     E = int(round(log2_estimate))
-    mant, rel = _to_float((w - E * arb(2).log()).exp())
+    mant, rel = _to_float((w - E * _LN2).exp())
     return mant, E, rel
 
 
@@ -132,6 +134,7 @@ class Line:
         # fine bits: |h (Q - P)| 2^s / den <= 2^-6, coarse factors above (computed on demand)
         self.s = np.empty(m, dtype=np.int64)
         self._coarse: list[dict] = [dict() for _ in range(m)]
+        self._steps = None
         top = LEVELS + int(math.log2(self.n0)) + 1
         for k in range(m):
             mag = hub[k] * self.length
@@ -178,7 +181,11 @@ class Line:
         cache = self._coarse[k]
         v = cache.get(level)
         if v is None:
-            w = -(self.delays[k] * self.dQ * (arb(2) ** level) / arb(self.den))
+            if self._steps is None:
+                den = arb(self.den)
+                self._steps = [-(h * self.dQ) / den for h in self.delays]
+            # the step ball times an exact power of two
+            w = self._steps[k] * (1 << level)
             est = -float(self.delays[k].mid()) * self.D.real * 2.0 ** level / self.den \
                 / math.log(2.0)
             v = _scaled(w, est)
@@ -190,30 +197,6 @@ class Line:
         j = np.asarray(j, dtype=np.int64)
         Z, eps, unsafe, Zub = SideSet([self]).exps(np.zeros(j.shape, np.int64), j)
         return Z, eps.max(axis=0) if eps.size else np.zeros(len(self.delays)), unsafe, Zub
-
-    def coarse_product(self, k: int, hi):
-        """prod of the coarse factors b_{k,l} over the set bits l of hi (>= s_k):
-        (mantissa, exponent, summed relative error, unsafe) per point."""
-        mant = np.ones(hi.shape, dtype=complex)
-        ex = np.zeros(hi.shape, dtype=np.int64)
-        err = np.zeros(hi.shape)
-        unsafe = np.zeros(hi.shape, dtype=bool)
-        level = int(self.s[k])
-        while np.any(hi):
-            bit = (hi & 1).astype(bool)
-            if np.any(bit):
-                b, eb_exp, eb = self._factor(k, level)
-                if not math.isfinite(eb):
-                    unsafe |= bit
-                    b, eb_exp, eb = 1.0, 0, 0.0
-                mant = np.where(bit, mant * b, mant)
-                err = np.where(bit, err + eb + 3 * _U, err)
-                if eb_exp or not self.vertical:      # |b| = 1 on vertical sides
-                    ex = np.where(bit, ex + eb_exp, ex)
-                    mant, ex = _normalise(mant, ex)
-            hi = hi >> 1
-            level += 1
-        return mant, ex, err, unsafe
 
     def max_abs_exps(self, Zub, r):
         """Upper bounds of max |z_k(s)| over the segments of half-length r centred at the points
@@ -256,6 +239,28 @@ class SideSet:
         self.hub = np.array([float(d.upper()) for d in delays]) * (1.0 + 4 * _U)
         self.dh = np.array([float(d.rad().upper()) for d in delays]) + _U * np.abs(self.h)
         self.absD = np.abs(self.D.real) + np.abs(self.D.imag)
+        m = self.m
+        # per (side, delay): the normalised exponential at P, its error (inf: unsafe)
+        self._zm, self._ze = _normalise(self.zP, self.eP)
+        self._uP = ~np.isfinite(self.epsP)
+        self._e0 = np.where(self._uP, 0.0, self.epsP)
+        # the fine factor's argument -h_k (Q - P) (per unit of lo / den) and its error bound:
+        # Horner rounding <= 2 TAYLOR * 3u relative (|w| small, all partial sums ~ 1),
+        # truncation < 2^-60, the rounded argument (h, D: 3u relative) changes exp(w) by
+        # <= 3u |w| e^|w|, the ball delay h differs from its float midpoint by dh
+        self._w = -(self.h[None, :] * self.D[:, None])
+        self._efine = (6 * _TAYLOR * _U + 2.0 ** -60 + 4 * _U * _FINE + 3 * _U
+                       + self.dh[None, :] * self.absD[:, None] * 1.02)
+        # coarse factor tables b_{k, s + l} by (side, delay, l), filled on demand
+        L = max((int(d) >> int(q)).bit_length() for d, row in zip(self.den, self.s)
+                for q in row) if ns and m else 0
+        self._L = L
+        self._lev = np.arange(L, dtype=np.int64)
+        self._bm = np.ones((ns, m, L), dtype=complex)
+        self._be = np.zeros((ns, m, L), dtype=np.int64)
+        self._berr = np.full((ns, m, L), 3 * _U)
+        self._bbad = np.zeros((ns, m, L), dtype=bool)
+        self._have = np.zeros((ns, m), dtype=np.int64)
 
     def geometry(self, sid, j0, j1):
         """(midpoints p_hat, |p_hat - p| bounds, half-length bounds) of segments [j0, j1]."""
@@ -265,65 +270,76 @@ class SideSet:
         r = 0.5 * self.length[sid] * ((j1 - j0).astype(np.float64) / den) * (1.0 + 4 * _U)
         return jm, mh, self.dp[sid], r
 
+    def _fill(self, sid, hi):
+        """Compute (ball arithmetic, once) the coarse factors that the bits of ``hi`` use."""
+        need = np.zeros(self._have.shape, dtype=np.int64)
+        np.bitwise_or.at(need, sid, hi)
+        miss = need & ~self._have
+        for side, k in zip(*np.nonzero(miss)):
+            bits, l = int(miss[side, k]), 0
+            line, s0 = self.sides[side], int(self.s[side, k])
+            while bits:
+                if bits & 1:
+                    b, eb_exp, eb = line._factor(int(k), s0 + l)
+                    if math.isfinite(eb):
+                        self._bm[side, k, l] = b
+                        self._be[side, k, l] = eb_exp
+                        self._berr[side, k, l] = eb + 3 * _U      # and the product's rounding
+                    else:
+                        self._bbad[side, k, l] = True
+                bits >>= 1
+                l += 1
+        self._have |= miss
+
     def exps(self, sid, j):
         """z_k(p_j) = exp(-h_k p_j) at grid points j of sides sid: (Z, eps, unsafe, Zub).
 
         |Z - z| <= eps |Z| (eps (K, m)), except where |z| < 2^-900: there Z = 0 and only
         |z| <= Zub holds; ``unsafe`` flags points beyond 2^900 (left to ball arithmetic).
+        All sides and delays at once: z_k(P) times the coarse factors of the set bits of
+        j >> s_k (a product over a (points, delays, levels) block) times the fine factor.
         """
         K, m = j.shape[0], self.m
-        Z = np.empty((K, m), dtype=complex)
-        Zub = np.empty((K, m))
-        eps = np.empty((K, m))
-        unsafe = np.zeros(K, dtype=bool)
-        den = self.den[sid].astype(np.float64)
-        D = self.D[sid]
-        vert = self.vertical[sid]
-        for k in range(m):
-            sk = self.s[sid, k]
-            hi = j >> sk
-            lo = j - (hi << sk)
-            mant, ex = _normalise(self.zP[sid, k].copy(), self.eP[sid, k].copy())
-            e_k = self.epsP[sid, k].copy()
-            unsafe |= ~np.isfinite(e_k)
-            e_k = np.where(np.isfinite(e_k), e_k, 0.0)
-            coarse = np.flatnonzero(hi)
-            if coarse.size:
-                for side in np.unique(sid[coarse]):
-                    sel = coarse[sid[coarse] == side]
-                    cm, ce, cerr, cuns = self.sides[side].coarse_product(k, hi[sel])
-                    mant[sel] = mant[sel] * cm
-                    ex[sel] = ex[sel] + ce
-                    e_k[sel] = e_k[sel] + cerr
-                    unsafe[sel] |= cuns
-                    mant[sel], ex[sel] = _normalise(mant[sel], ex[sel])
-            # fine factor: Taylor polynomial of exp(w), w = -h (Q - P) lo / den, |w| <= 2^-6
-            fine = lo != 0
-            if np.any(fine):
-                w = -(self.h[k] * D) * (lo.astype(np.float64) / den)
-                acc = np.ones(K, dtype=complex)
-                for q in range(_TAYLOR - 1, 0, -1):    # Horner: 1 + w (1 + w/2 (1 + w/3 ...))
-                    acc = 1.0 + acc * w / q
-                mant = np.where(fine, mant * acc, mant)
-                # Horner rounding <= 2 TAYLOR * 3u relative (|w| small, all partial sums ~ 1),
-                # truncation < 2^-60, the rounded argument (h, D: 3u relative) changes exp(w)
-                # by <= 3u |w| e^|w|, the ball delay h differs from its float midpoint by dh
-                e_k = e_k + np.where(fine, 6 * _TAYLOR * _U + 2.0 ** -60 + 4 * _U * _FINE
-                                     + self.dh[k] * self.absD[sid] * 1.02 + 3 * _U, 0.0)
-                if not np.all(vert):
-                    mant, ex = _normalise(mant, ex)
-            e_k = (e_k + 3 * _U) * (1.0 + 1e-6)
-            eps[:, k] = e_k
-            unsafe |= ex > _SAFE_EXP
-            under = ex < -_SAFE_EXP
-            exc = np.minimum(np.maximum(ex, -1100), 1100)
-            z = np.ldexp(mant.real, exc) + 1j * np.ldexp(mant.imag, exc)
-            Z[:, k] = np.where(under, 0.0, z)
-            # |mantissa| <= sqrt(2) < 2, so |z| < 2^(ex + 1)
-            Zub[:, k] = np.where(under, np.ldexp(1.0, np.maximum(np.minimum(exc + 1, 0), -1000)),
-                                 abs_ub(z) * (1.0 + e_k))
-        if m:
-            unsafe |= ~np.all(np.isfinite(Z), axis=-1)
+        if m == 0:
+            return (np.ones((K, 0), complex), np.zeros((K, 0)), np.zeros(K, dtype=bool),
+                    np.ones((K, 0)))
+        s = self.s[sid]
+        hi = j[:, None] >> s
+        lo = j[:, None] - (hi << s)
+        mant = self._zm[sid]
+        ex = self._ze[sid]
+        e = self._e0[sid]
+        unsafe = np.any(self._uP[sid], axis=1)
+        if self._L:
+            self._fill(sid, hi)
+            rows = max(1, _ROWS // (m * self._L))
+            for a in range(0, K, rows):
+                sl = slice(a, a + rows)
+                si = sid[sl]
+                bits = ((hi[sl, :, None] >> self._lev) & 1).astype(bool)
+                # products of floats: each adds <= sqrt(5) u relative (in the table's 3u)
+                mant[sl] *= np.prod(np.where(bits, self._bm[si], 1.0), axis=2)
+                ex[sl] += np.sum(np.where(bits, self._be[si], 0), axis=2)
+                e[sl] += np.sum(np.where(bits, self._berr[si], 0.0), axis=2)
+                unsafe[sl] |= np.any(bits & self._bbad[si], axis=(1, 2))
+        # fine factor: Taylor polynomial of exp(w), w = -h (Q - P) lo / den, |w| <= 2^-6
+        w = self._w[sid] * (lo.astype(np.float64) / self.den[sid].astype(np.float64)[:, None])
+        acc = np.ones(w.shape, dtype=complex)
+        for q in range(_TAYLOR - 1, 0, -1):    # Horner: 1 + w (1 + w/2 (1 + w/3 ...))
+            acc = 1.0 + acc * w / q
+        mant = mant * acc                       # exact where lo = 0 (acc = 1)
+        e = e + np.where(lo != 0, self._efine[sid], 0.0)
+        mant, ex = _normalise(mant, ex)
+        eps = (e + 3 * _U) * (1.0 + 1e-6)
+        unsafe |= np.any(ex > _SAFE_EXP, axis=1)
+        under = ex < -_SAFE_EXP
+        exc = np.minimum(np.maximum(ex, -1100), 1100)
+        z = np.ldexp(mant.real, exc) + 1j * np.ldexp(mant.imag, exc)
+        Z = np.where(under, 0.0, z)
+        # |mantissa| <= sqrt(2) < 2, so |z| < 2^(ex + 1)
+        Zub = np.where(under, np.ldexp(1.0, np.maximum(np.minimum(exc + 1, 0), -1000)),
+                       abs_ub(z) * (1.0 + eps))
+        unsafe |= ~np.all(np.isfinite(Z), axis=-1)
         return Z, eps, unsafe, Zub
 
     def max_abs_exps(self, sid, Zub, r):
