@@ -31,6 +31,7 @@ from ._system import PRECISIONS, CharFunction
 _CHUNK = 50_000          # segments per vectorised float call (memory bound)
 _FEW = 64                # at most this many failed segments: cut each into _BOOST times more
 _BOOST = 4.0             # pieces (a round costs ~0.2 ms whatever its size; pieces ~2 us)
+_HINT_RATIO = 0.35       # initial r sum 1/|m - w| over known approximate roots w
 
 
 class BudgetExceeded(Exception):
@@ -145,15 +146,34 @@ def _split(sid, j0, j1, need, boost: float = 1.0):
     return sid[rep], a, a + w[rep]
 
 
+def _presplit(S, sid, j0, j1, hints):
+    """Cut initial segments near approximate roots ``hints`` so that r sum_w 1 / |m - w| (a
+    first-order estimate of r |f'/f| from the known roots) stays below ~0.35: the pieces the
+    first floating pass would otherwise ask for, without a round trip."""
+    _, mh, _, r = S.geometry(sid, j0, j1)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        q = r * (1.0 / np.abs(mh[:, None] - hints[None, :])).sum(axis=1)
+        want = np.nan_to_num(q / _HINT_RATIO, nan=64.0, posinf=64.0)
+    cut = want > 1.0
+    if not cut.any():
+        return sid, j0, j1
+    s2, a2, b2 = _split(sid[cut], j0[cut], j1[cut], want[cut] / 8.0, 8.0)
+    keep = ~cut
+    return (np.concatenate([sid[keep], s2]), np.concatenate([j0[keep], a2]),
+            np.concatenate([j1[keep], b2]))
+
+
 def walk(cf: CharFunction, contours, budget, use_float: bool = True, quick: bool = False,
-         ball: bool = True):
+         ball: bool = True, hints=None):
     """Certified argument changes of several contours: list of (ok, total, bad) per contour.
 
     ``total`` is the argument change in radians (a multiple of 2 pi, or of pi for half
     contours, when ok); ``bad`` lists (side index, approximate point) where the contour passes
     within rounding of a root.  ``quick``: give up earlier on a segment (widths down to 2^-24 of a
     side, ball arithmetic up to 106 bits) -- for small boxes that can simply be moved;
-    ``ball=False``: floating pass only (a segment it cannot certify is reported bad).
+    ``ball=False``: floating pass only (a segment it cannot certify is reported bad);
+    ``hints``: approximate roots (both of a conjugate pair), to cut the initial segments near
+    them (a heuristic: any tiling is certified alike).
     """
     minw = 1 << (LEVELS - 24) if quick else 4
     max_prec = 2 if quick else len(PRECISIONS)
@@ -170,6 +190,8 @@ def walk(cf: CharFunction, contours, budget, use_float: bool = True, quick: bool
     to_ball = []
     if use_float:
         S = SideSet(sides) if all(isinstance(s, Line) for s in sides) else ArcSet(sides)
+        if hints is not None and len(hints) and isinstance(S, SideSet):
+            sid, j0, j1 = _presplit(S, sid, j0, j1, np.asarray(hints, dtype=complex))
         while sid.size:
             ok, ph, hopeless, need = _float_eval(cf, S, sid, j0, j1, budget, evaluators)
             acc_s.append(sid[ok])

@@ -188,11 +188,12 @@ def box_contour(cf: CharFunction, box) -> Contour:
 
 
 def count_contours(cf: CharFunction, contours, budget, use_float: bool = True,
-                   quick: bool = True, ball: bool = True):
-    """Certified counts inside contours, all refined together: (ok, count, bad) per contour."""
+                   quick: bool = True, ball: bool = True, hints=None):
+    """Certified counts inside contours, all refined together: (ok, count, bad) per contour
+    (``hints``: approximate roots, see :func:`._contour.walk`)."""
     out = []
     for c, (ok, total, bad) in zip(contours, walk(cf, contours, budget, use_float=use_float,
-                                                  quick=quick, ball=ball)):
+                                                  quick=quick, ball=ball, hints=hints)):
         if not ok:
             out.append((False, 0, bad))
             continue

@@ -217,13 +217,17 @@ def _prepare(approx, errors):
     z = np.where(z.imag < 0, z.conj(), z)
     scale = 1.0 + np.abs(z)
     e = np.where(np.isfinite(e) & (e > 0), e, 1e-12 * scale)
+    # within its error of the real axis: a real root (a box symmetric about the axis), not a
+    # pair whose members are closer than the approximation resolves
+    z = np.where(z.imag <= 4.0 * e, z.real + 0j, z)
     # an approximation within (4 times) its own error estimate of a better one is that root:
     # keep the better (a genuine near-double partner shows as a count of 2 in its box)
     order = np.argsort(e / scale, kind="stable")
     z, e, scale = z[order], e[order], scale[order]
     keep = []
+    tol = 4.0 * e + 1e-14 * scale
     for i in range(z.size):
-        if not any(abs(z[i] - z[k]) <= 4.0 * e[i] + 1e-14 * scale[i] for k in keep):
+        if not (keep and np.any(np.abs(z[keep] - z[i]) <= tol[i])):
             keep.append(i)
     keep = np.array(keep, dtype=int)
     z, e, scale = z[keep], e[keep], scale[keep]
@@ -326,17 +330,16 @@ def _point_inclusions(cf, z, e, scale, sep):
 
 
 def _isolate(cf, sys, z, e, scale, separation, budget, refine, extra=()):
+    hints = np.concatenate([z, z[z.imag != 0].conj()])   # every approximation, for the walk
     # distances to the other approximations and to the conjugates
     allz = np.concatenate([z, z.conj()])
     sep = np.empty(z.size)
-    for i in range(z.size):
-        d = np.abs(allz - z[i])
-        d[i] = math.inf
-        if z[i].imag != 0:
-            d[z.size + i] = max(d[z.size + i], 0.0)
-        else:
-            d[z.size + i] = math.inf
-        sep[i] = np.min(d) if d.size else math.inf
+    for a in range(0, z.size, 256):          # row blocks: memory O(256 n)
+        ii = np.arange(a, min(a + 256, z.size))
+        d = np.abs(allz[None, :] - z[ii, None])
+        d[ii - a, ii] = math.inf
+        d[ii - a, z.size + ii] = np.where(z[ii].imag != 0, d[ii - a, z.size + ii], math.inf)
+        sep[ii] = d.min(axis=1)
     if separation is not None:
         sep = np.minimum(sep, 4.0 * float(separation))
     # Rouche at the approximations first; boxes (moderate: a near-double root within 1e-6 of
@@ -381,7 +384,7 @@ def _isolate(cf, sys, z, e, scale, separation, budget, refine, extra=()):
             tight.append((gi, tb, ts, w))
     contours = ([box_contour(cf, b) for b, _ in boxes] + [box_contour(cf, t[1]) for t in tight]
                 + list(extra))
-    res = count_contours(cf, contours, budget, ball=False)
+    res = count_contours(cf, contours, budget, ball=False, hints=hints)
     nb, nt = len(boxes), len(tight)
     results, tres, xres = res[:nb], res[nb:nb + nt], res[nb + nt:]
     redo = [k for k, (ok, _, _) in enumerate(results) if not ok]

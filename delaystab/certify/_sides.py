@@ -334,7 +334,8 @@ class SideSet:
         unsafe |= np.any(ex > _SAFE_EXP, axis=1)
         under = ex < -_SAFE_EXP
         exc = np.minimum(np.maximum(ex, -1100), 1100)
-        z = np.ldexp(mant.real, exc) + 1j * np.ldexp(mant.imag, exc)
+        with np.errstate(over="ignore", invalid="ignore"):   # beyond 2^900: unsafe anyway
+            z = np.ldexp(mant.real, exc) + 1j * np.ldexp(mant.imag, exc)
         Z = np.where(under, 0.0, z)
         # |mantissa| <= sqrt(2) < 2, so |z| < 2^(ex + 1)
         Zub = np.where(under, np.ldexp(1.0, np.maximum(np.minimum(exc + 1, 0), -1000)),
