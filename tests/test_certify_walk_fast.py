@@ -39,7 +39,8 @@ def lambert_roots(a, b, tau, re_min, dps=30):
         a, b, tau = mp.mpf(a), mp.mpf(b), mp.mpf(tau)
         z = b * tau * mp.exp(-a * tau)
         out = []
-        for k in range(0, 100000):
+        for k in range(0, 2001):
+            assert k < 2000, "too many roots for this truth: move re_min right"
             found = False
             for kk in ({k, -k} if k else {0}):
                 lam = a + mp.lambertw(z, kk) / tau
@@ -201,21 +202,23 @@ def test_half_plane_counts_match_lambert_w(a, b, tau, g):
     truth = lambert_roots(a, b, tau, g)
     c = count_roots(sys, g)
     assert c.certified
-    assert int(c) == len(truth) + 0 * c.on_boundary or int(c) <= len(truth) <= int(c) + c.on_boundary
+    assert int(c) <= len(truth) <= int(c) + c.on_boundary
 
 
 def test_real_root_within_rounding_of_the_left_end():
     # s = a + b e^{-s}: a real root r; count right of g = fl(r): the contour's end point is
     # within rounding of the root, so the walk must report it (boundary), never miscount
     a, b = -0.5, -0.2
-    r = float(lambert_roots(a, b, 1.0, -50.0, dps=40)[0].real)
-    truth = lambert_roots(a, b, 1.0, r - 1e-9)
+    with mp.workdps(40):                       # the principal branch: the rightmost real root
+        r = float((a + mp.lambertw(b * mp.exp(-a), 0)).real)
+    lo = len(lambert_roots(a, b, 1.0, r + 1e-9))      # the root itself excluded
+    hi = len(lambert_roots(a, b, 1.0, r - 1e-9))      # ... and included
+    assert hi == lo + 1
     sys = LinearDDE([[a]], [(1.0, [[b]])])
     c = count_roots(sys, r)
-    if c.certified:
-        right = [t for t in truth if t.real > r + 1e-12]
-        assert int(c) <= len(truth) <= int(c) + c.on_boundary
-        assert int(c) >= len(right) - 0 and int(c) <= len(right) + 1
+    assert c.certified and c.on_boundary == 1
+    assert lo <= int(c) + c.on_boundary and int(c) <= hi
+    assert abs(c.boundary_points[0] - r) < 1e-6
 
 
 def test_quasipolynomial_half_plane_count_both_end_signs():
@@ -272,7 +275,8 @@ def test_cauchy_bound_encloses_lambert_roots(seed):
     rng = np.random.default_rng(seed)
     a, b = rng.uniform(-3, 1), rng.uniform(-4, 4)
     tau = float(rng.uniform(0.1, 5.0))
-    g = float(rng.uniform(-3, 0.5))
+    # Re(a + W_k / tau) > g for 2 pi |k| < |b| tau e^{-g tau}: at most ~30 roots right of g
+    g = max(float(rng.uniform(-3, 0.5)), (math.log(abs(b) * tau) - 5.2) / tau)
     qp = QuasiPolynomial([(0.0, [1.0, -a]), (tau, [-b])])
     R = charfun(qp).expansion.cauchy_bound(g)
     for r in lambert_roots(a, b, tau, g):

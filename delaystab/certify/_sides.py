@@ -20,6 +20,7 @@ flagged *unsafe* and left to ball arithmetic.
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 
@@ -31,7 +32,9 @@ _FINE = 2.0 ** -6        # |argument| of the Taylor factor
 _TAYLOR = 8              # terms: |w|^8/8! e^|w| < 2^-63 for |w| <= 2^-6
 _SAFE_EXP = 900          # |log2 z| beyond this is left to ball arithmetic
 _LN2 = arb(2).log()      # a ball containing ln 2 (valid at any working precision)
-_ROWS = 1 << 16          # (points x delays x levels) per vectorised block of the coarse product
+_ROWS = 1 << 16          # (points x delays x digits) per vectorised block of the coarse product
+_DIGIT = 4               # bits per digit of the coarse product's tables
+_MASK = (1 << _DIGIT) - 1
 
 
 def _to_float(z) -> tuple[complex, float]:
@@ -251,16 +254,38 @@ class SideSet:
         self._w = -(self.h[None, :] * self.D[:, None])
         self._efine = (6 * _TAYLOR * _U + 2.0 ** -60 + 4 * _U * _FINE + 3 * _U
                        + self.dh[None, :] * self.absD[:, None] * 1.02)
-        # coarse factor tables b_{k, s + l} by (side, delay, l), filled on demand
+        # coarse factors b_{k, s + l} by (side, delay, l), filled on demand, and their products
+        # over 4-bit digits of j >> s: tables (side, delay, digit group, 16)
         L = max((int(d) >> int(q)).bit_length() for d, row in zip(self.den, self.s)
                 for q in row) if ns and m else 0
-        self._L = L
-        self._lev = np.arange(L, dtype=np.int64)
-        self._bm = np.ones((ns, m, L), dtype=complex)
-        self._be = np.zeros((ns, m, L), dtype=np.int64)
-        self._berr = np.full((ns, m, L), 3 * _U)
-        self._bbad = np.zeros((ns, m, L), dtype=bool)
+        G = -(-L // _DIGIT)
+        self._L, self._G = L, G
+        self._bm = np.ones((ns, m, G * _DIGIT), dtype=complex)
+        self._be = np.zeros((ns, m, G * _DIGIT), dtype=np.int64)
+        self._berr = np.full((ns, m, G * _DIGIT), 3 * _U)
+        self._bbad = np.zeros((ns, m, G * _DIGIT), dtype=bool)
+        self._tm = np.ones((ns, m, G, 1 << _DIGIT), dtype=complex)
+        self._te = np.zeros((ns, m, G, 1 << _DIGIT), dtype=np.int64)
+        self._terr = np.zeros((ns, m, G, 1 << _DIGIT))
+        self._tbad = np.zeros((ns, m, G, 1 << _DIGIT), dtype=bool)
         self._have = np.zeros((ns, m), dtype=np.int64)
+        self._src = self._twins()
+
+    def _twins(self):
+        """Sides whose coarse factors are those of an earlier side: the same exact Q - P and
+        grid (identical factors), or a vertical side run the other way (complex conjugates)."""
+        seen, src = {}, {}
+        for i, sd in enumerate(self.sides):
+            a, b = (sd.P.imag, sd.Q.imag) if sd.vertical else (sd.P.real, sd.Q.real)
+            d = Fraction(b) - Fraction(a)
+            key = (sd.vertical, int(sd.den), tuple(self.s[i]))
+            if (key, d) in seen:
+                src[i] = (seen[(key, d)], False)
+            elif sd.vertical and (key, -d) in seen:
+                src[i] = (seen[(key, -d)], True)
+            else:
+                seen[(key, d)] = i
+        return src
 
     def geometry(self, sid, j0, j1):
         """(midpoints p_hat, |p_hat - p| bounds, half-length bounds) of segments [j0, j1]."""
@@ -271,16 +296,25 @@ class SideSet:
         return jm, mh, self.dp[sid], r
 
     def _fill(self, sid, hi):
-        """Compute (ball arithmetic, once) the coarse factors that the bits of ``hi`` use."""
+        """Compute (ball arithmetic, once) the coarse factors that the bits of ``hi`` use, and
+        the digit tables of the (side, delay) pairs that got new factors."""
         need = np.zeros(self._have.shape, dtype=np.int64)
         np.bitwise_or.at(need, sid, hi)
         miss = need & ~self._have
-        for side, k in zip(*np.nonzero(miss)):
+        if not miss.any():
+            return
+        rs, ks = np.nonzero(miss)
+        for side, k in zip(rs.tolist(), ks.tolist()):
             bits, l = int(miss[side, k]), 0
             line, s0 = self.sides[side], int(self.s[side, k])
+            twin, conj = self._src.get(side, (None, False))
             while bits:
                 if bits & 1:
-                    b, eb_exp, eb = line._factor(int(k), s0 + l)
+                    if twin is None:
+                        b, eb_exp, eb = line._factor(k, s0 + l)
+                    else:        # exp(-h conj(D) t) = conj(exp(-h D t)) for real h
+                        b, eb_exp, eb = self.sides[twin]._factor(k, s0 + l)
+                        b = b.conjugate() if conj else b
                     if math.isfinite(eb):
                         self._bm[side, k, l] = b
                         self._be[side, k, l] = eb_exp
@@ -290,6 +324,25 @@ class SideSet:
                 bits >>= 1
                 l += 1
         self._have |= miss
+        # digit tables: entry d = product of the factors of the set bits of d (each product of
+        # floats <= sqrt(5) u, in the factors' 3u), plus 3u for multiplying it in
+        R, G = rs.size, self._G
+        bm = self._bm[rs, ks].reshape(R, G, _DIGIT)
+        be = self._be[rs, ks].reshape(R, G, _DIGIT)
+        br = self._berr[rs, ks].reshape(R, G, _DIGIT)
+        bb = self._bbad[rs, ks].reshape(R, G, _DIGIT)
+        T = np.ones((R, G, 1 << _DIGIT), dtype=complex)
+        E = np.zeros((R, G, 1 << _DIGIT), dtype=np.int64)
+        Er = np.zeros((R, G, 1 << _DIGIT))
+        Bd = np.zeros((R, G, 1 << _DIGIT), dtype=bool)
+        for i in range(_DIGIT):
+            w = 1 << i
+            T[:, :, w:2 * w] = T[:, :, :w] * bm[:, :, i, None]
+            E[:, :, w:2 * w] = E[:, :, :w] + be[:, :, i, None]
+            Er[:, :, w:2 * w] = Er[:, :, :w] + br[:, :, i, None]
+            Bd[:, :, w:2 * w] = Bd[:, :, :w] | bb[:, :, i, None]
+        Er[:, :, 1:] += 3 * _U
+        self._tm[rs, ks], self._te[rs, ks], self._terr[rs, ks], self._tbad[rs, ks] = T, E, Er, Bd
 
     def exps(self, sid, j):
         """z_k(p_j) = exp(-h_k p_j) at grid points j of sides sid: (Z, eps, unsafe, Zub).
@@ -310,18 +363,24 @@ class SideSet:
         ex = self._ze[sid]
         e = self._e0[sid]
         unsafe = np.any(self._uP[sid], axis=1)
-        if self._L:
+        top = int(hi.max()).bit_length() if K else 0
+        if top:
             self._fill(sid, hi)
-            rows = max(1, _ROWS // (m * self._L))
+            G = -(-top // _DIGIT)
+            shifts = _DIGIT * np.arange(G, dtype=np.int64)
+            # flat table index ((side m + k) G_all + g) 16 + digit
+            base = (sid[:, None] * m + np.arange(m)) * (self._G << _DIGIT)
+            offs = np.arange(G, dtype=np.int64) << _DIGIT
+            tm, te = self._tm.reshape(-1), self._te.reshape(-1)
+            tr, tb = self._terr.reshape(-1), self._tbad.reshape(-1)
+            rows = max(1, _ROWS // (m * G))
             for a in range(0, K, rows):
                 sl = slice(a, a + rows)
-                si = sid[sl]
-                bits = ((hi[sl, :, None] >> self._lev) & 1).astype(bool)
-                # products of floats: each adds <= sqrt(5) u relative (in the table's 3u)
-                mant[sl] *= np.prod(np.where(bits, self._bm[si], 1.0), axis=2)
-                ex[sl] += np.sum(np.where(bits, self._be[si], 0), axis=2)
-                e[sl] += np.sum(np.where(bits, self._berr[si], 0.0), axis=2)
-                unsafe[sl] |= np.any(bits & self._bbad[si], axis=(1, 2))
+                idx = (base[sl, :, None] + offs) + ((hi[sl, :, None] >> shifts) & _MASK)
+                mant[sl] *= tm[idx].prod(axis=2)
+                ex[sl] += te[idx].sum(axis=2)
+                e[sl] += tr[idx].sum(axis=2)
+                unsafe[sl] |= tb[idx].any(axis=(1, 2))
         # fine factor: Taylor polynomial of exp(w), w = -h (Q - P) lo / den, |w| <= 2^-6
         w = self._w[sid] * (lo.astype(np.float64) / self.den[sid].astype(np.float64)[:, None])
         acc = np.ones(w.shape, dtype=complex)
