@@ -289,3 +289,22 @@ def test_prepare_merges_duplicates_and_conjugates():
     assert zz.size == 3
     assert np.all(zz.imag >= 0)
     assert list(zz) == sorted(zz, key=lambda w: (-w.real, -w.imag))
+
+
+@pytest.mark.parametrize("a, b, tau, g", [(-1e5, 3e5, 1e-5, -2e5), (-2.0, 1e6, 1e-6, -3e6),
+                                          (-1e-3, -2e-3, 1e3, -3e-3)])
+def test_cauchy_bound_of_stiff_scalings(a, b, tau, g):
+    # the same Lambert-W geometry at scales 1e-3 .. 1e6 (hydraulic-like coefficients)
+    qp = QuasiPolynomial([(0.0, [1.0, -a]), (tau, [-b])])
+    R = charfun(qp).expansion.cauchy_bound(g)
+    roots = lambert_roots(a, b, tau, g)
+    assert roots and all(abs(r) <= R for r in roots)
+    assert R < 1e3 * max(abs(r) for r in roots)          # and not absurdly loose
+
+
+def test_cauchy_bound_of_a_delay_free_polynomial():
+    # (s + 1e6)(s + 1)(s + 1e-3): |roots| <= R, and R within a factor 2 of 1e6
+    c = np.poly([-1e6, -1.0, -1e-3])
+    qp = QuasiPolynomial([(0.0, list(c))])
+    R = charfun(qp).expansion.cauchy_bound(-2e6)
+    assert 1e6 <= R <= 2.1e6

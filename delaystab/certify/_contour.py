@@ -75,12 +75,23 @@ def _float_eval(cf: CharFunction, S, sid, j0, j1, budget, evaluators=None):
     jm, mh, dm, r = S.geometry(sid, j0, j1)
     Z, eps, unsafe, Zub = S.exps(sid, jm)
     Ymax = S.max_abs_exps(sid, Zub, r)
-    ok = np.zeros(K, dtype=bool)
-    phase = np.zeros(K)
-    hopeless = np.ones(K, dtype=bool)
-    need = np.full(K, 2.0)
-    todo = np.ones(K, dtype=bool)
-    for n_ev, ev in enumerate(cf.floats if evaluators is None else evaluators):
+    evs = list(cf.floats if evaluators is None else evaluators)
+    if K <= _CHUNK and evs:
+        # the first evaluator on every segment: no gathers
+        ok, phase, hopeless, need = evs[0].float_check(mh, dm, r, Z, eps, Zub, Ymax, unsafe)
+        todo = ~ok & hopeless
+        if len(evs) == 1 or not todo.any():
+            return ok, phase, hopeless, need
+        ok, phase, hopeless, need = ok.copy(), phase.copy(), hopeless.copy(), need.copy()
+        start = 1
+    else:
+        ok = np.zeros(K, dtype=bool)
+        phase = np.zeros(K)
+        hopeless = np.ones(K, dtype=bool)
+        need = np.full(K, 2.0)
+        todo = np.ones(K, dtype=bool)
+        start = 0
+    for n_ev, ev in enumerate(evs[start:], start):
         idx = np.flatnonzero(todo)
         if idx.size == 0:
             break

@@ -222,19 +222,27 @@ class Expansion:
 
         Rouche against g(s) = f1_hat (s - mh): on the circle |f - g| <= |f(mh)| + e1 rho +
         (|f2| + e2) rho^2 / 2 + M3 rho^3 / 6 < |f1_hat| rho = |g|, so f has as many zeros in the
-        disk as g: one.  ``mh`` are exact points (floats), Z their exponentials.
+        disk as g: one.  ``mh`` are exact points (floats), Z their exponentials.  ``rho``: (K,)
+        radii; or a function (f0, f1, e0) -> (K, q) radii chosen from the jet at mh (one
+        evaluation for all of them; ``ok`` is then (K, q)).  Returns (ok, f0, f1, e0).
         """
         with np.errstate(all="ignore"):
             F, Fe, Mabs, bad = self._jet(mh, np.zeros(mh.shape), Z, eps, Zub)
+            R = rho(F[:, 0], F[:, 1], Fe[:, 0]) if callable(rho) else np.asarray(rho, float)
+            cols = R[:, None] if R.ndim == 1 else R
             Fa = _abs_scaled(F)
-            x = rho[:, None] * self._hub
-            Ymax = Zub * np.where(x <= 1.0, 1.0 + 2.0 * x, np.inf) * (1 + 4 * _U)
-            M3 = self._m3(Mabs, rho, Ymax)
-            lhs = (Fa[:, 0] * (1.0 + 8 * _U) + Fe[:, 0] + rho * Fe[:, 1]
-                   + 0.5 * rho * rho * (Fa[:, 2] * (1.0 + 8 * _U) + Fe[:, 2])
-                   + (rho * rho * rho / 6.0) * M3) * self._gsum * (1 + 8 * _U) + 2.0 ** -1000
-            ok = (lhs < rho * (Fa[:, 1] * (1.0 - 8 * _U))) & ~bad & np.isfinite(lhs)
-        return ok, F[:, 0], F[:, 1], Fe[:, 0]
+            f0ub, f1lb = Fa[:, 0] * (1.0 + 8 * _U), Fa[:, 1] * (1.0 - 8 * _U)
+            f2ub = Fa[:, 2] * (1.0 + 8 * _U)
+            ok = np.empty(cols.shape, dtype=bool)
+            for q in range(cols.shape[1]):
+                rq = cols[:, q]
+                x = rq[:, None] * self._hub
+                Ymax = Zub * np.where(x <= 1.0, 1.0 + 2.0 * x, np.inf) * (1 + 4 * _U)
+                M3 = self._m3(Mabs, rq, Ymax)
+                lhs = (f0ub + Fe[:, 0] + rq * Fe[:, 1] + 0.5 * rq * rq * (f2ub + Fe[:, 2])
+                       + (rq * rq * rq / 6.0) * M3) * self._gsum * (1 + 8 * _U) + 2.0 ** -1000
+                ok[:, q] = (lhs < rq * f1lb) & ~bad & np.isfinite(lhs)
+        return (ok[:, 0] if R.ndim == 1 else ok), F[:, 0], F[:, 1], Fe[:, 0]
 
     # -- ball pass -------------------------------------------------------------------------------
     def _exps_ball(self, s, B):
@@ -362,8 +370,13 @@ class Expansion:
             for bi in bl:
                 v = (v + bi) * y
             return math.isfinite(v) and 1.0 > v * (1.0 + 1e-9)
-        hi = max(1.0, float(b.sum())) * 1.001
-        lo = 0.0
+        # the root rho of x^n = sum b_i x^i has b_i <= rho^(n - i) for every i, and
+        # sum b_i (2F)^(i - n) < 1 for F = max b_i^(1/(n - i)): bisect in [F, 2F] (a bracket
+        # only -- the bound returned is checked below)
+        F = max(bi ** (1.0 / (n - i)) for i, bi in enumerate(bl) if bi > 0)
+        lo, hi = F * (1.0 - 1e-9), 2.0 * F * 1.01
+        if not (math.isfinite(hi) and positive(hi)):
+            hi, lo = max(1.0, float(b.sum())) * 1.001, 0.0
         for _ in range(200):
             mid = 0.5 * (lo + hi)
             if mid <= lo or mid >= hi:

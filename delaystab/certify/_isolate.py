@@ -302,18 +302,20 @@ def _point_inclusions(cf, z, e, scale, sep):
             Z[i, k] = complex(math.ldexp(v.real, E), math.ldexp(v.imag, E))
             eps[i, k] = err
     Zub = abs_ub(Z) * (1 + eps)
-    # first pass: the error bound radius from |f| + its rounding over |f'|
+    # the error bound radius from |f| + its rounding over |f'| (small), and the isolation
+    # radius (big): both disks tested on one jet at the approximations
     probe = np.maximum(64.0 * e, 2.0 ** -44 * scale)
-    _, f0, f1, e0 = ev.rouche(z, Z, eps, Zub, probe)
-    with np.errstate(all="ignore"):
-        small = 4.0 * (abs_ub(f0) + e0) / abs_lb(f1)
-    small = np.where(np.isfinite(small) & (small > 0), small, probe)
-    small = np.maximum(small, 2.0 ** -48 * scale)
-    big = np.minimum(0.45 * sep, 1e-6 * scale)
-    big = np.maximum(big, small)
-    rho = np.concatenate([small, big])
-    idx = np.concatenate([np.arange(z.size)] * 2)
-    ok, _, _, _ = ev.rouche(z[idx], Z[idx], eps[idx], Zub[idx], rho)
+    isolation = np.minimum(0.45 * sep, 1e-6 * scale)
+
+    def radii(f0, f1, e0):
+        with np.errstate(all="ignore"):
+            small = 4.0 * (abs_ub(f0) + e0) / abs_lb(f1)
+        small = np.where(np.isfinite(small) & (small > 0), small, probe)
+        small = np.maximum(small, 2.0 ** -48 * scale)
+        return np.stack([small, np.maximum(isolation, small)], axis=1)
+    ok2, f0, f1, e0 = ev.rouche(z, Z, eps, Zub, radii)
+    small = radii(f0, f1, e0)[:, 0]
+    ok = np.concatenate([ok2[:, 0], ok2[:, 1]])
     out = {}
     for i in range(z.size):
         if not (fine[i] and ok[i] and ok[z.size + i] and small[i] < 0.45 * sep[i]):

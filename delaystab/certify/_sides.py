@@ -20,7 +20,6 @@ flagged *unsafe* and left to ball arithmetic.
 from __future__ import annotations
 
 import math
-from fractions import Fraction
 
 import numpy as np
 
@@ -272,19 +271,19 @@ class SideSet:
         self._src = self._twins()
 
     def _twins(self):
-        """Sides whose coarse factors are those of an earlier side: the same exact Q - P and
-        grid (identical factors), or a vertical side run the other way (complex conjugates)."""
+        """Sides whose coarse factors are those of an earlier side: the same end coordinates
+        along the side and grid (identical factors), or a vertical side run the other way
+        (complex conjugates)."""
         seen, src = {}, {}
         for i, sd in enumerate(self.sides):
-            a, b = (sd.P.imag, sd.Q.imag) if sd.vertical else (sd.P.real, sd.Q.real)
-            d = Fraction(b) - Fraction(a)
-            key = (sd.vertical, int(sd.den), tuple(self.s[i]))
-            if (key, d) in seen:
-                src[i] = (seen[(key, d)], False)
-            elif sd.vertical and (key, -d) in seen:
-                src[i] = (seen[(key, -d)], True)
+            ab = (sd.P.imag, sd.Q.imag) if sd.vertical else (sd.P.real, sd.Q.real)
+            key = (sd.vertical, int(sd.den), tuple(self.s[i].tolist()))
+            if (key, ab) in seen:
+                src[i] = (seen[(key, ab)], False)
+            elif sd.vertical and (key, ab[::-1]) in seen:
+                src[i] = (seen[(key, ab[::-1])], True)
             else:
-                seen[(key, d)] = i
+                seen[(key, ab)] = i
         return src
 
     def geometry(self, sid, j0, j1):
@@ -362,7 +361,7 @@ class SideSet:
         mant = self._zm[sid]
         ex = self._ze[sid]
         e = self._e0[sid]
-        unsafe = np.any(self._uP[sid], axis=1)
+        unsafe = self._uP[sid].any(axis=1)
         top = int(hi.max()).bit_length() if K else 0
         if top:
             self._fill(sid, hi)
@@ -390,7 +389,7 @@ class SideSet:
         e = e + np.where(lo != 0, self._efine[sid], 0.0)
         mant, ex = _normalise(mant, ex)
         eps = (e + 3 * _U) * (1.0 + 1e-6)
-        unsafe |= np.any(ex > _SAFE_EXP, axis=1)
+        unsafe |= (ex > _SAFE_EXP).any(axis=1)
         under = ex < -_SAFE_EXP
         exc = np.minimum(np.maximum(ex, -1100), 1100)
         with np.errstate(over="ignore", invalid="ignore"):   # beyond 2^900: unsafe anyway
@@ -399,7 +398,7 @@ class SideSet:
         # |mantissa| <= sqrt(2) < 2, so |z| < 2^(ex + 1)
         Zub = np.where(under, np.ldexp(1.0, np.maximum(np.minimum(exc + 1, 0), -1000)),
                        abs_ub(z) * (1.0 + eps))
-        unsafe |= ~np.all(np.isfinite(Z), axis=-1)
+        unsafe |= ~np.isfinite(Z).all(axis=-1)
         return Z, eps, unsafe, Zub
 
     def max_abs_exps(self, sid, Zub, r):
