@@ -6,16 +6,20 @@ arg f(s) in (phi_k - beta_k, phi_k + beta_k) (mod 2 pi) and f(s) != 0 on the seg
 consecutive cones overlap at their common point, so the continuous argument changes between their
 centres by the principal value of phi_{k+1} - phi_k (|true change| < 152 deg); summed around the
 contour this is exactly 2 pi (closed) or pi (half contour of a real function, from the real axis
-to the real axis, whose end points have certified signs: phase exactly 0 or pi) times the number
-of enclosed roots.  Only atan2 is trusted to 1e-7 rad per phase (any libm is ~1e-16 accurate); the
+to the real axis) times the number of enclosed roots.  At the real end points of a half contour
+arg f is exactly 0 or pi, and the end segments' cones (half-width < 76 deg) contain it: the sign
+of the cosine of their centre is the sign of f there, no separate evaluation needed.  Only atan2 is trusted to 1e-7 rad per phase (any libm is ~1e-16 accurate); the
 rounding to the nearest multiple guards the sum.
 
 All contours of a call are refined together: each round evaluates every pending segment of every
-contour in one vectorised floating pass (:meth:`CharFunction.floats`), bisects the failures, and
+contour in one vectorised floating pass (:meth:`CharFunction.floats`), cuts the failures (into
+more pieces when few are left: a round costs more than the pieces), and
 hands segments that floating point cannot resolve (its own rounding is as large as |f|) to ball
 arithmetic, whose precision grows (53 ... 424 bits) when a ball evaluation is hopeless.  A segment
 that fails at the finest width and the highest precision marks a root within rounding of the
-contour: the walk reports it (``bad``) instead of guessing.
+contour: the walk reports it (``bad``) instead of guessing.  Known approximate roots (``hints``)
+cut the initial segments near them before the first pass, so that a listing's half-plane count
+usually needs one round.
 """
 from __future__ import annotations
 

@@ -85,6 +85,7 @@ class Expansion:
         self._A3 = np.ascontiguousarray(
             np.concatenate([self.cabs, np.abs(self.qmid), np.abs(self.q2mid)]).T)
         self._R3 = np.ascontiguousarray(np.concatenate([self.crad, self.qrad, self.q2rad]).T)
+        self._AR3 = np.ascontiguousarray(np.concatenate([self._A3, self._R3], axis=1))
         self._pos = (self.idx > 0).astype(float).T          # (m, T): term t uses z_j
         self._hub = np.array([float(b.upper()) for b in self.base_arb]) * (1 + 4 * _U)
         self._gsum = 1.0 + 4 * (self.n + self.T + 8) * _U
@@ -175,13 +176,14 @@ class Expansion:
         kappa = np.where((lb > 0) | (dm == 0), kappa, np.inf)
         Mp = self._powers(Mabs) * gpow
         eta = ((self._eta + kappa) * 1.05)[:, None] + 1.05 * epsE
-        Eund = np.where(under, Eub, 0.0)
-        # sum_t (eta P + Prad) Eabs + P Eund for f, f', f'' (P = |coefficients| |m|^i); gsum:
-        # the rounding of the bound sums themselves
-        P = (Mp @ self._A3).reshape(K, 3, T)
-        Pr = (Mp @ self._R3).reshape(K, 3, T)
-        Ferr = (((eta[:, :, None] * P + Pr) * Eabs[:, None, :] + P * Eund[:, None, :])
-                .sum(axis=2) * self._gsum + 2.0 ** -1000)
+        # sum_t (eta P + Prad) Eabs + P Eund for f, f', f'' (P = |coefficients| |m|^i; Eund:
+        # the terms computed as 0); gsum: the rounding of the bound sums themselves
+        PP = (Mp @ self._AR3).reshape(K, 2, 3, T)
+        P, Pr = PP[:, 0], PP[:, 1]
+        W = (eta[:, :, None] * P + Pr) * Eabs[:, None, :]
+        if under.any():
+            W += P * np.where(under, Eub, 0.0)[:, None, :]
+        Ferr = W.sum(axis=2) * self._gsum + 2.0 ** -1000
         bad = ~np.isfinite(F[:, 0]) | ~np.isfinite(Ferr[:, 0]) | (kappa > 1e-6) \
             | (Mabs > 2.0 ** 200)
         return F, Ferr, Mabs, bad

@@ -16,6 +16,12 @@ Percival & Zimmermann 2007), so one relative bound ``eps`` covers all points of 
 Magnitudes are carried as (mantissa, exponent) pairs, so that e^{+-h x} over long horizontal sides
 does not overflow in intermediate products; a point whose exponential leaves [2^-900, 2^900] is
 flagged *unsafe* and left to ball arithmetic.
+
+:class:`SideSet` evaluates many points of many sides and all delays at once: the coarse factors
+are multiplied in per 4-bit digit of j >> s from tables of their products (each table entry's
+bound: its factors' bounds + 3u per product), computed only for the digits some point uses; two
+vertical sides with the same grid, one run downwards, share their factors (complex conjugates:
+the delays are real).
 """
 from __future__ import annotations
 
@@ -214,7 +220,7 @@ class Line:
 
 class SideSet:
     """The sides of one walk as arrays: points and exponentials of many segments of many sides
-    in one vectorised pass (the coarse factors of long sides by side, the rest together).
+    and all delays in one vectorised pass (coarse factors from per-digit product tables).
 
     Parameters
     ----------
