@@ -34,7 +34,8 @@ from ._system import PRECISIONS, CharFunction
 
 _CHUNK = 50_000          # segments per vectorised float call (memory bound)
 _FEW = 64                # at most this many failed segments: cut each into _BOOST times more
-_BOOST = 4.0             # pieces (a round costs ~0.2 ms whatever its size; pieces ~2 us)
+_BOOST = 4.0             # pieces (a round costs ~0.2 ms whatever its size; pieces ~2 us with the
+                         # expansion -- not with the matrix evaluator alone, ~50 us at n = 30)
 _HINT_RATIO = 0.35       # initial r sum 1/|m - w| over known approximate roots w
 
 
@@ -226,8 +227,9 @@ def walk(cf: CharFunction, contours, budget, use_float: bool = True, quick: bool
             if rest.any():
                 to_ball.extend(zip(sid[rest].tolist(), j0[rest].tolist(), j1[rest].tolist()))
             nsplit = int(np.count_nonzero(split))
+            cheap = cf.expansion is not None
             sid, j0, j1 = _split(sid[split], j0[split], j1[split], need[split],
-                                 _BOOST if nsplit <= _FEW else 1.0)
+                                 _BOOST if cheap and nsplit <= _FEW else 1.0)
     else:
         to_ball = list(zip(sid.tolist(), j0.tolist(), j1.tolist()))
     bad = [[] for _ in contours]
