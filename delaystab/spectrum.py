@@ -410,6 +410,17 @@ def _approximations(dde, ev, N, n_roots, re_min, seeds):
     # root or a cluster): the proven boxes decide what those hold
     keep = (conv & (res <= 1e-10)) | ((res <= 1e-6) & (steps <= 1e-4 * (1 + np.abs(lam))))
     lam, steps, conv = lam[keep], steps[keep], conv[keep]
+    # a stalled start next to a converged limit is that root again (the moderate box of the
+    # limit, 1e-6 relative, holds any near-double partner; the duplicate would shrink that box
+    # and make gamma count the root twice)
+    if np.any(conv) and np.any(~conv):
+        near = np.abs(lam[~conv][:, None] - lam[conv][None, :]) \
+            <= 0.5e-6 * (1 + np.abs(lam[conv]))[None, :]
+        drop = np.flatnonzero(~conv)[near.any(axis=1)]
+        if drop.size:
+            keep = np.ones(lam.size, bool)
+            keep[drop] = False
+            lam, steps, conv = lam[keep], steps[keep], conv[keep]
     steps = np.where(conv, steps, np.maximum(steps, 1e-8 * (1 + np.abs(lam))))
     # coincident Newton limits are one approximation (the boxes count multiplicities)
     order = np.lexsort((-lam.imag, -lam.real))
