@@ -207,6 +207,33 @@ def _residuals(dde: LinearDDE, lam: np.ndarray) -> np.ndarray:
         return np.where(ok, smin / residual_scale(dde, lam), np.inf)
 
 
+def _log_derivative(dde: LinearDDE, z: np.ndarray):
+    """f'/f = tr(Delta(z)^{-1} Delta'(z)) of f = det Delta at the points z: (values, finite).
+
+    Points where Delta or Delta' is not finite are flagged (never passed to LAPACK, which prints
+    on stdout for inf/NaN input; their value is NaN); an exactly singular Delta (a point on a
+    root) gives inf.
+    """
+    with np.errstate(all="ignore"):
+        M = dde.characteristic_matrix(z)
+        Md = dde.characteristic_matrix_derivative(z)
+        fin = np.all(np.isfinite(M), axis=(-2, -1)) & np.all(np.isfinite(Md), axis=(-2, -1))
+    tr = np.full(np.shape(z), complex("nan"))
+    if np.any(fin):
+        M, Md = M[fin], Md[fin]
+        try:
+            tr[fin] = np.trace(np.linalg.solve(M, Md), axis1=-2, axis2=-1)
+        except np.linalg.LinAlgError:
+            out = np.empty(M.shape[0], dtype=complex)
+            for k in range(M.shape[0]):
+                try:
+                    out[k] = np.trace(np.linalg.solve(M[k], Md[k]))
+                except np.linalg.LinAlgError:
+                    out[k] = np.inf
+            tr[fin] = out
+    return tr, fin
+
+
 def polish(system, roots, *, maxiter: int = 30, tol: float = 4 * _EPS):
     """Newton's method on det Delta: lambda <- lambda - 1 / tr(Delta(lambda)^{-1} Delta'(lambda)).
 
@@ -251,24 +278,12 @@ def polish(system, roots, *, maxiter: int = 30, tol: float = 4 * _EPS):
         if idx.size == 0:
             break
         z = lam[idx]
-        with np.errstate(all="ignore"):
-            M = dde.characteristic_matrix(z)
-            Md = dde.characteristic_matrix_derivative(z)
-            fin = np.all(np.isfinite(M), axis=(-2, -1)) & np.all(np.isfinite(Md), axis=(-2, -1))
-        if not np.all(fin):            # LAPACK must never see inf/NaN (it prints on stdout)
+        tr, fin = _log_derivative(dde, z)
+        if not np.all(fin):
             active[idx[~fin]] = False
-            idx, z, M, Md = idx[fin], z[fin], M[fin], Md[fin]
+            idx, z, tr = idx[fin], z[fin], tr[fin]
             if idx.size == 0:
                 break
-        try:
-            tr = np.trace(np.linalg.solve(M, Md), axis1=-2, axis2=-1)
-        except np.linalg.LinAlgError:
-            tr = np.empty(z.shape, dtype=complex)
-            for k in range(z.size):
-                try:
-                    tr[k] = np.trace(np.linalg.solve(M[k], Md[k]))
-                except np.linalg.LinAlgError:  # exactly singular: we sit on a root
-                    tr[k] = np.inf
         with np.errstate(divide="ignore", invalid="ignore"):
             # tr = f'/f; tr == 0 is a critical point of det, not a root: kick it off
             kick = 1e-3 * (1.0 + np.abs(z)) * (1 + 1j)
@@ -325,8 +340,7 @@ def _short(lam, n_roots) -> bool:
     """True when the approximations cannot place gamma: no root is known beyond the K-th (the
     collocation has not resolved enough of the spectrum; certifying would count far to the left
     of the last approximation and report roots missing)."""
-    w = np.where(lam.imag != 0, 2, 1)
-    K = n_roots if n_roots is not None else max(6, int(np.sum(w[lam.real > -1e-9])))
+    K = n_roots if n_roots is not None else max(6, _weight_of(lam[lam.real > -1e-9]))
     return _weight_of(lam) <= K
 
 
@@ -600,13 +614,7 @@ def _cluster_centroids(target, incs, gamma):
             continue
         th = 2 * np.pi * (np.arange(_CENTROID_POINTS) + 0.5) / _CENTROID_POINTS
         u = rho * np.exp(1j * th)
-        with np.errstate(all="ignore"):
-            M = dde.characteristic_matrix(c0 + u)
-            Md = dde.characteristic_matrix_derivative(c0 + u)
-            try:
-                q = np.trace(np.linalg.solve(M, Md), axis1=-2, axis2=-1)     # f'/f
-            except np.linalg.LinAlgError:
-                continue
+        q, _ = _log_derivative(dde, c0 + u)          # NaN or inf where not usable
         m = inc.count
         wind = np.mean(u * q)
         if not (np.all(np.isfinite(q)) and abs(wind - m) <= 1e-6 * m):
